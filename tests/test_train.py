@@ -15,7 +15,8 @@ from evmoseg.checkpoint import load_checkpoint
 from evmoseg.config import save_config
 from evmoseg.data.windows_dataset import WindowDataset
 from evmoseg.errors import ConfigError, DataError
-from evmoseg.train.loop import build_nets, resolve_sequences, stage_loss, train
+from evmoseg.train.config import OptimConfig
+from evmoseg.train.loop import build_nets, learning_rate, resolve_sequences, stage_loss, train
 
 
 def weights(path):
@@ -31,6 +32,7 @@ def test_resume_is_exact(tiny_data, tmp_path):
         "optim.epochs=2",
         "data.windows.augment.enabled=true",
         "data.windows.augment.crop=[48,32]",
+        "optim.schedule=cosine",
     )
     full = train(
         tiny_train_config(tiny_data, tmp_path / "a", "motion_compensation", *extra), progress=False
@@ -48,6 +50,15 @@ def test_resume_is_exact(tiny_data, tmp_path):
     assert ckpt["model_config"]["encoder"] == "resnet18"
     assert (tmp_path / "b/config.yaml").is_file() and (tmp_path / "b/metrics.csv").is_file()
     assert (tmp_path / "b/val.csv").read_text().startswith("step,epoch,val_loss")
+
+
+def test_cosine_rate_decays_from_lr_to_min_lr():
+    optim = OptimConfig(lr=1e-3, min_lr=1e-5, schedule="cosine")
+    rates = [learning_rate(optim, s, 100) for s in range(101)]
+    assert rates[0] == pytest.approx(1e-3) and rates[100] == pytest.approx(1e-5)
+    assert rates[50] == pytest.approx(0.5 * (1e-3 + 1e-5))
+    assert all(a >= b for a, b in zip(rates, rates[1:]))
+    assert learning_rate(OptimConfig(lr=1e-3), 70, 100) == 1e-3
 
 
 @pytest.mark.parametrize("stage", ["motion_compensation", "optical_flow"])

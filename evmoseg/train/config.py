@@ -37,9 +37,13 @@ class TrainDataConfig(Config):
 
 class OptimConfig(Config):
     """The paper: Adam 1e-4, 50 epochs, batch 8 (doubled by the reversed windows inside the
-    losses), augmentations off for the last 5 epochs. max_steps caps a run (CPU budgets)."""
+    losses), augmentations off for the last 5 epochs. max_steps caps a run (CPU budgets).
+    `cosine` decays the rate from lr to min_lr over the epochs (short CPU schedules); the paper
+    keeps it constant."""
 
     lr: float = Field(1e-4, gt=0)
+    schedule: Literal["constant", "cosine"] = "constant"
+    min_lr: float = Field(0.0, ge=0)
     epochs: int = Field(50, ge=1)
     batch_size: int = Field(8, ge=1)
     augment_off_last_epochs: int = Field(5, ge=0)

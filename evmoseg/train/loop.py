@@ -37,7 +37,7 @@ from evmoseg.data.windows_dataset import WindowDataset
 from evmoseg.errors import ConfigError, DataError, EvmosegError
 from evmoseg.metrics import IoUAccumulator
 from evmoseg.models import build_networks, count_parameters
-from evmoseg.train.config import TRAINED_NETS, TrainConfig
+from evmoseg.train.config import TRAINED_NETS, OptimConfig, TrainConfig
 from evmoseg.train.stages import motion_compensation_step, optical_flow_step, segmentation_step
 
 log = logging.getLogger(__name__)
@@ -303,6 +303,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             loss.backward()
             if cfg.optim.grad_clip:
                 torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
+            for group in optimizer.param_groups:
+                group["lr"] = learning_rate(cfg.optim, step, steps_per_epoch * cfg.optim.epochs)
             optimizer.step()
             step += 1
             bar.update(1)
@@ -332,6 +334,16 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     if world > 1:
         dist.barrier()
     return TrainResult(step, epoch, metrics, last_path, best_path)
+
+
+def learning_rate(optim: OptimConfig, step: int, total_steps: int) -> float:
+    """The rate of step `step` (0-based) of a run planned for `total_steps` (all epochs; a
+    max_steps cap does not shorten the decay): a function of the step alone, so resuming is
+    exact."""
+    if optim.schedule == "constant":
+        return optim.lr
+    progress = min(step / max(total_steps, 1), 1.0)
+    return optim.min_lr + 0.5 * (optim.lr - optim.min_lr) * (1 + math.cos(math.pi * progress))
 
 
 def _append_csv(path: Path, row: dict) -> None:

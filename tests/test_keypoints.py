@@ -16,17 +16,17 @@ import pytest
 from applications.keypoints.__main__ import build_parser, main
 from applications.keypoints.config import KeypointsConfig
 from applications.keypoints.epipolar import fundamental_inliers
-from applications.keypoints.masks import (
+from applications.keypoints.metrics import UNLABELLED, gt_labels, track_metrics
+from applications.keypoints.pipeline import KeypointPipeline
+from applications.keypoints.tracker import KltTracker, TrackStatus, on_mask
+from applications.keypoints.tracklog import TrackLog, read_tracks_csv
+from applications.masks import (
     MaskSource,
     MotionMasks,
     index_not_after,
     resolve_source,
     results_masks,
 )
-from applications.keypoints.metrics import UNLABELLED, gt_labels, track_metrics
-from applications.keypoints.pipeline import KeypointPipeline
-from applications.keypoints.tracker import KltTracker, TrackStatus, on_mask
-from applications.keypoints.tracklog import TrackLog, read_tracks_csv
 from evmoseg.cli import main_entry
 from evmoseg.config import load_config
 from evmoseg.data import open_sequence

@@ -57,7 +57,7 @@ def test_cosine_rate_decays_from_lr_to_min_lr():
     rates = [learning_rate(optim, s, 100) for s in range(101)]
     assert rates[0] == pytest.approx(1e-3) and rates[100] == pytest.approx(1e-5)
     assert rates[50] == pytest.approx(0.5 * (1e-3 + 1e-5))
-    assert all(a >= b for a, b in zip(rates, rates[1:]))
+    assert all(a >= b for a, b in zip(rates, rates[1:], strict=False))
     assert learning_rate(OptimConfig(lr=1e-3), 70, 100) == 1e-3
 
 

@@ -1,7 +1,7 @@
 """Mask-filtered KLT keypoint tracking (the paper's table 5) on frames in the event camera view.
 
 Modules: `tracker` (the VINS-style KLT tracker: pure, frames and masks in, point statuses out),
-`masks` (motion masks from the model, a results folder, the GT, or none), `frames` (frames in
+`frames` (frames in
 camRect0), `tracklog` (tracks.csv), `metrics` (accuracy, recall and track statistics),
 `overlay` (the PNG strip), `pipeline` (KeypointPipeline), `config` (KeypointsConfig), and the
 CLI `python -m applications.keypoints`. The package namespace stays empty so that importing the

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field
 
+from applications.masks import MotionMaskConfig
 from evmoseg.config import Config
 from evmoseg.data.config import DataConfig
-from evmoseg.segment import SegmentConfig
-
-MaskSourceName = Literal["auto", "model", "results", "gt", "none"]
 
 
 class TrackerConfig(Config):
@@ -31,23 +27,6 @@ class TrackerConfig(Config):
     ransac_threshold_px: float = Field(1.0, gt=0)  # fundamental-matrix epipolar distance
     ransac_confidence: float = Field(0.99, gt=0, lt=1)
     border_px: int = Field(1, ge=0)
-
-
-class MotionMaskConfig(Config):
-    """Where the moving-object masks come from and how they are applied.
-
-    source: model (segment the sequence with `checkpoint`), results (a segmentation results
-    folder OUT/S/segmentation), gt (the sequence's GT masks), none, or auto (model if the
-    checkpoint file exists, else gt). A frame uses the latest mask whose time is not after the
-    frame's, at most tolerance_us older; masks are dilated by dilation_px before use.
-    """
-
-    source: MaskSourceName = "auto"
-    checkpoint: str | None = None  # None: evmoseg.segment.DEFAULT_CHECKPOINT
-    results: str | None = None  # folder holding S/segmentation (None: the output folder)
-    tolerance_us: int = Field(100_000, ge=0)
-    dilation_px: int = Field(0, ge=0)
-    segment: SegmentConfig = SegmentConfig()
 
 
 class EvaluationConfig(Config):

@@ -23,18 +23,17 @@ from tqdm import tqdm
 
 from applications.keypoints.config import KeypointsConfig
 from applications.keypoints.frames import EventViewFrames
-from applications.keypoints.masks import (
-    MaskSource,
-    MotionMasks,
-    gt_masks,
-    model_masks,
-    resolve_source,
-    results_masks,
-)
 from applications.keypoints.metrics import TrackEvaluation, evaluate_logs
 from applications.keypoints.overlay import write_overlay
 from applications.keypoints.tracker import build_tracker
 from applications.keypoints.tracklog import TrackLog, write_tracks_csv
+from applications.masks import (
+    MaskSource,
+    MotionMasks,
+    default_checkpoint,
+    open_masks,
+    resolve_source,
+)
 from evmoseg.config import save_config
 from evmoseg.io import atomic_open
 
@@ -83,15 +82,12 @@ class KeypointPipeline:
     """
 
     def __init__(self, seq, config: KeypointsConfig, out: Path, progress: bool = True):
-        from evmoseg.segment import DEFAULT_CHECKPOINT
-
         self.seq = seq
         self.config = config
         self.out = Path(out)
         self.out_dir = self.out / seq.name / "keypoints"
         self.progress = progress
-        self.checkpoint = Path(config.masks.checkpoint or DEFAULT_CHECKPOINT)
-        self.source = resolve_source(config.masks.source, self.checkpoint)
+        self.source = resolve_source(config.masks.source, default_checkpoint(config.masks))
 
     def run(self) -> KeypointResult:
         """Track, write tracks, score against the GT (when present), draw the overlay."""
@@ -116,18 +112,7 @@ class KeypointPipeline:
 
     # --- the steps ------------------------------------------------------------------------------
     def _open_masks(self) -> MotionMasks | None:
-        cfg = self.config.masks
-        tol, dil = cfg.tolerance_us, cfg.dilation_px
-        if self.source is MaskSource.MODEL:
-            return model_masks(
-                self.seq, self.checkpoint, self.out, cfg.segment, tol, dil, self.progress
-            )
-        if self.source is MaskSource.RESULTS:
-            seg_dir = Path(cfg.results or self.out) / self.seq.name / "segmentation"
-            return results_masks(seg_dir, self.seq.resolution, tol, dil)
-        if self.source is MaskSource.GT:
-            return gt_masks(self.seq, tol, dil)
-        return None
+        return open_masks(self.config.masks, self.seq, self.out, self.progress)[1]
 
     def _run_trackers(self, frames: EventViewFrames, masks: MotionMasks | None) -> _Runs:
         """One pass over the frames: the tracker with masks and, when there are masks, a twin

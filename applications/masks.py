@@ -1,8 +1,10 @@
-"""Moving-object masks for the tracker: from the model, a results folder, the GT, or none.
+"""Moving-object masks for the applications: from the model, a results folder, the GT, or none.
 
-Every source becomes one `MotionMasks`: masks at sorted times, of which a frame at time t uses
-the latest one with time <= t (a segmentation window ends before the frame it describes is
-used, never after), provided it is at most `tolerance_us` older; otherwise the frame has none.
+Every source becomes one `MotionMasks`: masks at sorted times. A camera frame at time t uses the
+latest one with time <= t (`at`: a segmentation window ends before the frame it describes is
+used, never after), provided it is at most `tolerance_us` older; a LiDAR scan at time t uses the
+mask of the window that covers t (`covering`). `open_masks` builds the source a
+`MotionMaskConfig` names; keypoints, odometry and ground all use it.
 """
 
 from __future__ import annotations
@@ -11,14 +13,38 @@ import logging
 from collections.abc import Callable, Sequence
 from enum import Enum
 from pathlib import Path
+from typing import Literal
 
 import cv2
 import numpy as np
+from pydantic import Field
 
+from evmoseg.config import Config
 from evmoseg.data.timestamps import read_timestamps_us
 from evmoseg.errors import DataError
+from evmoseg.segment import SegmentConfig
 
 log = logging.getLogger(__name__)
+
+
+MaskSourceName = Literal["auto", "model", "results", "gt", "none"]
+
+
+class MotionMaskConfig(Config):
+    """Where the moving-object masks come from and how they are applied.
+
+    source: model (segment the sequence with `checkpoint`), results (a segmentation results
+    folder OUT/S/segmentation), gt (the sequence's GT masks), none, or auto (model if the
+    checkpoint file exists, else gt). A frame uses the latest mask whose time is not after the
+    frame's, at most tolerance_us older; masks are dilated by dilation_px before use.
+    """
+
+    source: MaskSourceName = "auto"
+    checkpoint: str | None = None  # None: evmoseg.segment.DEFAULT_CHECKPOINT
+    results: str | None = None  # folder holding S/segmentation (None: the output folder)
+    tolerance_us: int = Field(100_000, ge=0)
+    dilation_px: int = Field(0, ge=0)
+    segment: SegmentConfig = SegmentConfig()
 
 
 class MaskSource(str, Enum):
@@ -111,6 +137,14 @@ class MotionMasks:
         i = index_not_after(self.times_us, t_us, self.tolerance_us)
         return None if i is None else self.read(i)
 
+    def covering(self, t_us: int, window_us: int) -> np.ndarray | None:
+        """(H, W) bool mask of the window (end - window_us, end] that contains t_us (the first
+        mask time >= t_us, if it is less than window_us later), or None."""
+        i = int(np.searchsorted(self.times_us, t_us, side="left"))
+        if i >= len(self.times_us) or int(self.times_us[i]) - t_us >= window_us:
+            return None
+        return self.read(i)
+
 
 def gt_masks(seq, tolerance_us: int, dilation_px: int = 0) -> MotionMasks:
     """The sequence's GT moving-object masks (ignore pixels count as static)."""
@@ -166,3 +200,30 @@ def model_masks(
     log.info("segmenting %s with %s", seq.name, checkpoint)
     seg_dir = segment_sequence(seq, checkpoint, out, segment_config, progress)
     return results_masks(seg_dir, seq.resolution, tolerance_us, dilation_px)
+
+
+def default_checkpoint(cfg: MotionMaskConfig) -> Path:
+    """The checkpoint `cfg` names, else the shipped one."""
+    from evmoseg.segment import DEFAULT_CHECKPOINT
+
+    return Path(cfg.checkpoint or DEFAULT_CHECKPOINT)
+
+
+def open_masks(
+    cfg: MotionMaskConfig, seq, out: Path, progress: bool = True
+) -> tuple[MaskSource, MotionMasks | None]:
+    """(the source used, its masks; None for `none`) for sequence `seq`, outputs under `out`
+    (model masks are segmented into OUT/S/segmentation, resumably)."""
+    checkpoint = default_checkpoint(cfg)
+    source = resolve_source(cfg.source, checkpoint)
+    tol, dil = cfg.tolerance_us, cfg.dilation_px
+    if source is MaskSource.MODEL:
+        if not checkpoint.is_file():
+            raise DataError(checkpoint, "checkpoint not found (--masks model needs one)")
+        return source, model_masks(seq, checkpoint, out, cfg.segment, tol, dil, progress)
+    if source is MaskSource.RESULTS:
+        seg_dir = Path(cfg.results or out) / seq.name / "segmentation"
+        return source, results_masks(seg_dir, seq.resolution, tol, dil)
+    if source is MaskSource.GT:
+        return source, gt_masks(seq, tol, dil)
+    return source, None

@@ -38,15 +38,17 @@ def score_motion(seq, seg_dir: Path) -> dict:
     if not files:
         raise DataError(seg_dir, "no depth_flow/*.npz (run segment with save_depth_flow=true)")
     flow_rows, depth_rows, depth_med_rows = [], [], []
+    has_pose = False
     for path in files:
         data = np.load(path, allow_pickle=False)
         t1 = int(data["t1_us"])
-        if seq.flow_backward is not None and data["flow"].ndim == 3:
+        has_pose |= "T_t0_t1" in data
+        if seq.flow_backward is not None and "flow" in data:
             j = nearest_index(seq.flow_backward.timestamps_us[:, 0], t1, TOLERANCE_US)
             if j is not None:
                 gt, valid = seq.flow_backward.read(j)
                 flow_rows.append(flow_errors(data["flow"], gt, valid))
-        if seq.disparity is not None and data["depth"].ndim == 2:
+        if seq.disparity is not None and "depth" in data:
             j = nearest_index(seq.disparity.timestamps_us, t1, TOLERANCE_US)
             if j is not None:
                 disp, valid = seq.disparity.read(j)
@@ -65,7 +67,7 @@ def score_motion(seq, seg_dir: Path) -> dict:
     }
     poses = seq.gt_poses
     windows = read_windows(seg_dir / "windows.csv")
-    if poses is not None and windows:
+    if poses is not None and windows and has_pose:  # a model without a pose net: no metric
         t, T = poses
         trans, rot = [], []
         for t0, t1, est in windows:

@@ -52,7 +52,7 @@ def score_split(
     ckpt = load_checkpoint(checkpoint)
 
     def mean(key: str, sub: str | None = None) -> float:
-        vals = [(m["motion"][sub] if sub else m).get(key, np.nan) for m in per_seq.values()]
+        vals = [(m["motion"].get(sub, {}) if sub else m).get(key, np.nan) for m in per_seq.values()]
         vals = [v for v in vals if np.isfinite(v)]
         return float(np.mean(vals)) if vals else float("nan")
 
@@ -68,11 +68,7 @@ def score_split(
         "temporal_consistency_gt": mean("temporal_consistency_gt"),
         "flow_epe": mean("epe", "flow"),
         "depth_abs_rel": mean("abs_rel", "depth_metric"),
-        "pose_translation_error_m": float(
-            np.nanmean(
-                [m["motion"]["pose_per_window"]["translation_error_m"] for m in per_seq.values()]
-            )
-        ),
+        "pose_translation_error_m": mean("translation_error_m", "pose_per_window"),
         "per_sequence": per_seq,
         "segment_config": cfg.model_dump(mode="json"),
         "train_config": ckpt.get("config"),

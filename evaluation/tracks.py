@@ -65,7 +65,7 @@ def score_keypoints(seq, kp_dir: Path) -> TrackEvaluation:
     )
 
 
-def _pooled(rows: list[TrackMetrics]) -> TrackMetrics:
+def pooled_metrics(rows: list[TrackMetrics]) -> TrackMetrics:
     """One sequence's metrics of several: counts summed, per-frame numbers over all frames,
     track length over all kept tracks."""
     frames = sum(m.frames for m in rows)
@@ -116,8 +116,8 @@ def format_table(evaluations: list[TrackEvaluation], max_features: int) -> str:
             (
                 "all (pooled)",
                 "/".join(masks),
-                _pooled([e.with_masks for e in evaluations]),
-                _pooled([e.without_masks for e in evaluations]),
+                pooled_metrics([e.with_masks for e in evaluations]),
+                pooled_metrics([e.without_masks for e in evaluations]),
             )
         )
     for name, masks, w, wo in rows:

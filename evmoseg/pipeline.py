@@ -89,7 +89,9 @@ def predict_window(
 class WindowResult:
     """One window's outputs in the sensor (camRect0) view, numpy: mask_prob (H,W) in [0,1],
     T_t0_t1 (4,4) predicted camera motion over the window, depth (h,w) m at model resolution,
-    flow (H,W,2) px at sensor resolution (None without a flow net)."""
+    flow (H,W,2) px at sensor resolution (None without a flow net); with `keep_inputs`, stack
+    (Nb,h,w) the event frame stack and seg_input (C,h,w) what the segmentation net saw (S_mc
+    first when the model compensates), both at model resolution."""
 
     t0_us: int
     t1_us: int
@@ -98,6 +100,8 @@ class WindowResult:
     depth: np.ndarray | None
     flow: np.ndarray | None
     num_events: int
+    stack: np.ndarray | None = None
+    seg_input: np.ndarray | None = None
 
 
 class MotionSegmenter:
@@ -161,7 +165,12 @@ class MotionSegmenter:
 
     @torch.no_grad()
     def step(
-        self, events: Events, t0_us: int, t1_us: int, oracle: Oracle | None = None
+        self,
+        events: Events,
+        t0_us: int,
+        t1_us: int,
+        oracle: Oracle | None = None,
+        keep_inputs: bool = False,
     ) -> WindowResult:
         """Process one window (any number of events, including none)."""
         stack = self.stack(events, t0_us, t1_us)
@@ -180,6 +189,10 @@ class MotionSegmenter:
             flow = f.permute(1, 2, 0).cpu().numpy()
         T = exp_se3(pred.xi)[0].cpu().numpy().astype(np.float64) if pred.xi is not None else None
         depth = pred.depth[0, 0].cpu().numpy() if pred.depth is not None else None
-        return WindowResult(
+        result = WindowResult(
             t0_us, t1_us, prob[0, 0].cpu().numpy(), T, depth, flow, int(events["t"].size)
         )
+        if keep_inputs:
+            result.stack = stack[0].cpu().numpy()
+            result.seg_input = pred.seg_input[0].cpu().numpy()
+        return result

@@ -132,7 +132,9 @@ def segment_sequence(seq, checkpoint: Path, out: Path, cfg: SegmentConfig, progr
                 cv2.imwrite(str(tmp), mask)
             if cfg.save_depth_flow:
                 with atomic_open(seg_dir / "depth_flow" / f"{k:06d}.npz", "wb") as g:
-                    np.savez_compressed(g, depth=res.depth, flow=res.flow, t1_us=t1)
+                    outputs = {"depth": res.depth, "flow": res.flow, "T_t0_t1": res.T_t0_t1}
+                    present = {k: v for k, v in outputs.items() if v is not None}
+                    np.savez_compressed(g, t1_us=t1, **present)  # what the model predicts
             T = res.T_t0_t1 if res.T_t0_t1 is not None else np.eye(4)
             writer.writerow([t0, t1, *T[:3].ravel().tolist()])
             f.flush()

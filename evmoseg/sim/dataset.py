@@ -28,6 +28,9 @@ from evmoseg.errors import ConfigError
 log = logging.getLogger(__name__)
 
 
+SPLITS = ("train", "val", "test", "odometry")  # odometry: longer drives, never trained on
+
+
 class SequenceSpec(Config):
     """One sequence of a split."""
 
@@ -55,8 +58,8 @@ class DatasetConfig(Config):
         if len(set(seeds)) != len(seeds):
             raise ValueError("two sequences share a seed and profile (they would be identical)")
         for split in splits:
-            if split not in ("train", "val", "test"):
-                raise ValueError(f"unknown split {split!r} (train, val, test)")
+            if split not in SPLITS:
+                raise ValueError(f"unknown split {split!r} ({', '.join(SPLITS)})")
         return splits
 
 

@@ -128,14 +128,17 @@ def stage_loss(cfg: TrainConfig, nets, batch) -> tuple:
 
 def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str]]:
     """The networks of cfg.model, initialised from cfg.init checkpoints; (nets, trained names).
-    Networks this stage does not train are frozen."""
+    Networks this stage does not train are frozen. A network this stage trains is taken only
+    from a checkpoint whose stage trained it too (an earlier stage's untrained copy may have
+    another architecture, e.g. in the ablation)."""
     nets = build_networks(cfg.model)
+    trained = [n for n in TRAINED_NETS[cfg.stage] if n in nets]
     for path in cfg.init:
         ckpt = load_checkpoint(path)
+        trained_there = TRAINED_NETS.get(ckpt.get("stage", ""), ())
         for name, state in ckpt["nets"].items():
-            if name in nets:
+            if name in nets and (name not in trained or name in trained_there):
                 load_state(nets[name], state, name, path)
-    trained = [n for n in TRAINED_NETS[cfg.stage] if n in nets]
     if not trained:
         raise ConfigError(f"stage {cfg.stage} trains none of the networks {sorted(nets)}")
     for name, net in nets.items():

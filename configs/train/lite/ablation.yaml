@@ -1,0 +1,15 @@
+# The paper's table 4 (segmentation input: raw events, +MC, +MC+OF, +MC+OF+TAM) and the EV-IMO-style
+# baselines of its table 1, trained on the synthetic world with one short schedule (CPU budget) on top
+# of the lite segmentation stage, then scored on the test split.
+# Run with: python -m evaluation.ablation (or make ablation-lite)
+base: configs/train/lite/segmentation.yaml
+schedule: [optim.epochs=3, optim.augment_off_last_epochs=1]
+split: test
+train_dir: out/train/lite/ablation
+rows:
+  mc_of_tam: []
+  mc_of: [model.tam=false]
+  mc: [model.use_flow=false, model.tam=false]
+  raw: [model.use_mc=false, model.use_flow=false, model.tam=false]
+  evimo: [model.architecture=evimo]
+  evimo_ecn: [model.architecture=evimo_ecn]

@@ -1,0 +1,40 @@
+"""The ablation driver trains each row from the base config plus its overrides and scores it."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import tiny_train_config
+
+from evaluation.ablation import AblationConfig, row_train_config, run_row
+from evmoseg.config import save_config
+from evmoseg.errors import ConfigError
+
+
+@pytest.mark.slow
+def test_rows_train_and_score(tiny_data, tiny_checkpoint, tmp_path):
+    base = tiny_train_config(tiny_data, tmp_path / "unused", "segmentation", "init=[]")
+    save_config(base, tmp_path / "base.yaml")
+    mc = tiny_checkpoint.parents[1] / "motion_compensation" / "best.pt"
+    cfg = AblationConfig(
+        base=str(tmp_path / "base.yaml"),
+        schedule=["optim.max_steps=2", f"init=[{mc}]"],
+        split="val",
+        train_dir=str(tmp_path / "train"),
+        data_root=str(tiny_data),
+        rows={
+            "raw": ["model.use_mc=false", "model.use_flow=false", "model.tam=false"],
+            "mc": ["model.use_flow=false", "model.tam=false"],
+        },
+    )
+    assert row_train_config(cfg, "raw").model.use_mc is False
+    assert row_train_config(cfg, "mc").model.use_mc is True
+    with pytest.raises(ConfigError, match="unknown ablation row"):
+        row_train_config(cfg, "tam")
+    for row in cfg.rows:
+        summary = run_row(cfg, row, tmp_path / "out", progress=False)
+        assert 0.0 <= summary["iou"] <= 1.0
+        stored = json.loads((tmp_path / "out/ablation" / row / "summary.json").read_text())
+        assert stored["train_config"]["model"]["use_mc"] is (row == "mc")
+        assert (tmp_path / "train" / row / "best.pt").is_file()

@@ -1,0 +1,29 @@
+"""The qualitative strip: one row per window, five columns, at the sequence's resolution."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from evaluation.qualitative import COLUMNS, event_image, flow_image, write_strip
+from evmoseg.data import open_sequence
+
+
+def test_event_and_flow_colours():
+    frame = np.array([[5.0, -5.0, 0.0]])
+    img = event_image(frame)
+    assert tuple(img[0, 2]) == (255, 255, 255)  # no events: white
+    assert img[0, 0, 2] > 200 and img[0, 0, 0] < 50  # positive: red (BGR)
+    assert img[0, 1, 0] > 200 and img[0, 1, 2] < 50  # negative: blue
+    flow = np.zeros((2, 2, 2), np.float32)
+    flow[0, 0] = (3, 0)
+    f = flow_image(flow)
+    assert tuple(f[1, 1]) == (255, 255, 255) and tuple(f[0, 0]) != (255, 255, 255)
+
+
+def test_strip_of_a_sequence(tiny_data, tiny_checkpoint, tmp_path):
+    seq = open_sequence(tiny_data, "va")
+    png = write_strip(seq, tiny_checkpoint, tmp_path / "strip.png", n=2)
+    img = cv2.imread(str(png))
+    w, h = seq.resolution
+    assert img.shape == (28 + 2 * h, len(COLUMNS) * w, 3)

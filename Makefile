@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.evmoseg-installed
 
-.PHONY: setup demo test lint bench system-deps train-lite
+.PHONY: setup demo test lint bench system-deps train-lite ablation-lite results-lite
 
 setup: system-deps $(STAMP)
 
@@ -43,6 +43,8 @@ bench: setup
 	$(PY) benchmarks/sim_throughput.py
 	$(PY) benchmarks/pipeline_latency.py
 	$(PY) benchmarks/keypoint_tracker.py
+	$(PY) benchmarks/ground_segmentation.py
+	$(PY) benchmarks/odometry_backend.py
 
 # The lite model on the synthetic splits: generate the data (resumable), then the three stages.
 train-lite: setup
@@ -50,3 +52,17 @@ train-lite: setup
 	$(PY) -m evmoseg.train --config configs/train/lite/motion_compensation.yaml
 	$(PY) -m evmoseg.train --config configs/train/lite/optical_flow.yaml
 	$(PY) -m evmoseg.train --config configs/train/lite/segmentation.yaml
+
+# The paper's table 4 and the EV-IMO-style rows of table 1 (needs the lite stages above): train
+# each row with the short schedule of configs/train/lite/ablation.yaml and score it (out/ablation).
+ablation-lite: setup
+	$(PY) -m evaluation.ablation --out out
+
+# Every stored result the tables read, on the synthetic test and odometry splits, then the tables.
+results-lite: setup
+	$(PY) -m evaluation.split --split test --checkpoint checkpoints/evmoseg-lite-synthetic.pt --out out/segmentation/lite
+	for s in synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00; do \
+	  $(PY) -m applications.keypoints --seq $$s --masks results --results out/segmentation/lite --out out --no-progress && \
+	  $(PY) -m applications.ground --seq $$s --masks results --results out/segmentation/lite --out out --no-progress || exit 1; \
+	done
+	$(PY) -m evaluation.tables --results out --out out/tables.md

@@ -1,71 +1,145 @@
-"""`make demo`: the most complete path that exists, on the embedded default data.
+"""`make demo`: the whole path on the embedded default data, ending in the paper's tables.
 
-Generate (once; reused afterwards) the embedded default synthetic sequence under the data root,
-open it through the same readers as real DSEC data and print what it holds, segment it with the
-shipped checkpoint and score the masks, depth, flow and pose against the ground truth. Later
-stages (applications, tables) extend this entry point.
+  python -m evaluation.demo [--data-root R --seq S --checkpoint C --out OUT]
+
+1. the embedded default synthetic sequence (generated under the data root on first use, reused
+   afterwards), opened through the same readers as real DSEC data; what they find is printed;
+2. segmentation with the shipped checkpoint, scored against the ground truth
+   (OUT/segmentation/lite/summary.json, masks in OUT/segmentation/lite/S/segmentation);
+3. the three applications on those masks: keypoints, odometry, ground (OUT/S/...);
+4. the qualitative strip (OUT/S/qualitative.png) and the tables (OUT/tables.md, .tex, plots).
+Every step resumes or reuses its outputs. An application that refuses its input is reported
+and the run goes on; the exit code is then 1 and its table rows say "not run".
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+import time
 from pathlib import Path
 
-from evmoseg.cli import add_config_args, main_entry
+from evmoseg.cli import main_entry
+from evmoseg.errors import EvmosegError
 from evmoseg.segment import DEFAULT_CHECKPOINT
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+MODEL_RESULTS = Path("segmentation") / "lite"  # under OUT: the shipped model's results folder
+
+
+def _applications():
+    """(name, config class, pipeline class, default YAML) of the three applications."""
+    from applications.ground.config import GroundConfig
+    from applications.ground.pipeline import GroundPipeline
+    from applications.keypoints.config import KeypointsConfig
+    from applications.keypoints.pipeline import KeypointPipeline
+    from applications.odometry.config import OdometryConfig
+    from applications.odometry.pipeline import OdometryPipeline
+
+    return (
+        ("keypoints", KeypointsConfig, KeypointPipeline, CONFIGS / "keypoints.yaml"),
+        ("odometry", OdometryConfig, OdometryPipeline, CONFIGS / "odometry.yaml"),
+        ("ground", GroundConfig, GroundPipeline, CONFIGS / "ground.yaml"),
+    )
+
+
+def run_demo(
+    data_root: Path,
+    out: Path,
+    checkpoint: Path,
+    seq_name: str | None = None,
+    progress: bool = True,
+) -> tuple[Path, list[str]]:
+    """Run every step on `seq_name` (None: the embedded default) under `data_root`; returns
+    (the tables' Markdown file, the failures as one line each)."""
+    from evaluation.qualitative import write_strip
+    from evaluation.split import score_split
+    from evaluation.tables import write_tables
+    from evmoseg.config import load_config
+    from evmoseg.data import open_sequence
+    from evmoseg.data.config import InfoConfig
+    from evmoseg.data.info import describe_sequence, format_info
+    from evmoseg.sim.dataset import ensure_default_sequence
+
+    if seq_name is None:
+        seq_name = ensure_default_sequence(data_root, progress=progress).name
+    seq = open_sequence(data_root, seq_name)
+    info = InfoConfig()
+    print(format_info(describe_sequence(seq, info.data, info.slicer)))
+    split = seq.path.parent.name
+    failures: list[str] = []
+
+    if checkpoint.is_file():
+        _step(f"segmentation of {seq.name} with {checkpoint}")
+        s = score_split(data_root, split, checkpoint, out / MODEL_RESULTS, progress, [seq.name])
+        print(
+            f"IoU {s['iou']:.3f}, mIoU {s['miou']:.3f}, pIoU {s['piou']:.3f}; temporal "
+            f"consistency {s['temporal_consistency_pred']:.3f} (GT masks "
+            f"{s['temporal_consistency_gt']:.3f}); flow EPE {s['flow_epe']:.2f} px, depth "
+            f"abs-rel {s['depth_abs_rel']:.3f}, pose error {s['pose_translation_error_m']:.3f} "
+            "m per window"
+        )
+        masks = ["masks.source=results", f"masks.results={out / MODEL_RESULTS}"]
+    else:
+        print(f"no segmentation checkpoint at {checkpoint} (make train-lite trains one): GT masks")
+        masks = ["masks.source=gt"]
+
+    for name, config_cls, pipeline_cls, yaml in _applications():
+        _step(f"{name} on {seq.name}")
+        try:
+            config = load_config(config_cls, yaml, masks)
+            result = pipeline_cls(seq, config, out, progress=progress).run()
+            print(f"wrote {result.out_dir}")
+        except EvmosegError as e:
+            failures.append(f"{name}: {e}")
+            print(f"{name} did not run: {e}")
+
+    if checkpoint.is_file():
+        _step("qualitative strip")
+        print(f"wrote {write_strip(seq, checkpoint, out / seq.name / 'qualitative.png')}")
+    _step("tables")
+    tables = write_tables(out, out / "tables.md")
+    print(f"wrote {tables.markdown}, {tables.latex} and {len(tables.plots)} plots")
+    return tables.markdown, failures
+
+
+def _step(title: str) -> None:
+    print(f"\n== {title} ({time.strftime('%H:%M:%S')})", flush=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m evaluation.demo", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m evaluation.demo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--data-root", help="data root (default: $EVMOSEG_DATA or data/)")
+    parser.add_argument("--seq", help="sequence (default: the embedded default sequence)")
     parser.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     parser.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="segmentation model")
-    add_config_args(parser)
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--debug", action="store_true")
     return parser
 
 
 def main(args: argparse.Namespace) -> int:
-    from evaluation.motion import score_motion
-    from evaluation.segmentation import score_sequence
-    from evmoseg.config import load_config, resolve_data_root, save_config
-    from evmoseg.data import open_sequence
-    from evmoseg.data.config import InfoConfig
-    from evmoseg.data.info import describe_sequence, format_info
-    from evmoseg.io import atomic_open
-    from evmoseg.segment import SegmentConfig, segment_sequence
-    from evmoseg.sim.dataset import ensure_default_sequence
+    from evmoseg.config import resolve_data_root
 
-    config = load_config(InfoConfig, args.config, args.overrides)
-    root = resolve_data_root(args.data_root or config.data.root)
-    seq_dir = ensure_default_sequence(root)
-    seq = open_sequence(root, seq_dir.name, config.data)
-    print(format_info(describe_sequence(seq, config.data, config.slicer)))
+    start = time.perf_counter()
     out = Path(args.out)
-    save_config(config, out / "config.yaml")
-    if not Path(args.checkpoint).is_file():
-        print(f"\nno segmentation checkpoint at {args.checkpoint} (make train-lite trains one)")
-        return 0
-    seg_dir = segment_sequence(
-        seq, Path(args.checkpoint), out, SegmentConfig(save_depth_flow=True), progress=True
+    tables, failures = run_demo(
+        resolve_data_root(args.data_root),
+        out,
+        Path(args.checkpoint),
+        args.seq,
+        progress=not args.no_progress,
     )
-    seg = score_sequence(seq, seg_dir)
-    motion = score_motion(seq, seg_dir)
-    with atomic_open(seg_dir / "metrics.json") as f:
-        json.dump({**seg, "motion": motion}, f, indent=2)
-    print(
-        f"\nsegmentation of {seq.name}: IoU {seg['iou']:.3f}, mIoU {seg['miou']:.3f}, "
-        f"pIoU {seg['piou']:.3f}; temporal consistency {seg['temporal_consistency_pred']:.3f} "
-        f"(GT masks {seg['temporal_consistency_gt']:.3f})"
-    )
-    print(
-        f"flow EPE {motion['flow'].get('epe', float('nan')):.2f} px, depth abs-rel "
-        f"{motion['depth_metric'].get('abs_rel', float('nan')):.3f}, pose error per window "
-        f"{motion.get('pose_per_window', {}).get('translation_error_m', float('nan')):.3f} m"
-    )
-    print(f"\ndefault sequence: {seq_dir}\nresults: {seg_dir}\nresolved config: {out}")
-    return 0
+    print(f"\ndone in {time.perf_counter() - start:.0f} s")
+    print(f"tables: {tables} (LaTeX beside it); pictures: {out}/*/qualitative.png, ")
+    print(f"  {out}/*/keypoints/overlay.png, {out}/*/odometry/*.png, {out}/*/ground/bev/")
+    for line in failures:
+        print(f"failed: {line}", file=sys.stderr)
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

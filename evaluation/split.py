@@ -25,9 +25,16 @@ from evmoseg.io import atomic_open
 
 
 def score_split(
-    data_root: Path, split: str, checkpoint: Path, out: Path, progress: bool = True, **segment
+    data_root: Path,
+    split: str,
+    checkpoint: Path,
+    out: Path,
+    progress: bool = True,
+    sequences: list[str] | None = None,
+    **segment,
 ) -> dict:
-    """Run and score all sequences of `split`; returns (and writes) the summary."""
+    """Run and score all sequences of `split` (or only `sequences` of it); returns (and
+    writes) the summary."""
     from evmoseg.data import open_sequence
     from evmoseg.segment import SegmentConfig, segment_sequence
 
@@ -36,6 +43,11 @@ def score_split(
         if (data_root / split).is_dir()
         else []
     )
+    if sequences is not None:
+        missing = sorted(set(sequences) - set(names))
+        if missing:
+            raise DataError(data_root / split, f"no sequence {', '.join(missing)} in this split")
+        names = sorted(sequences)
     if not names:
         raise DataError(data_root / split, "no sequences in this split")
     cfg = SegmentConfig(save_depth_flow=True, **segment)

@@ -16,9 +16,9 @@ optim:
   lr: 0.0003
   schedule: cosine
   min_lr: 0.00001
-  epochs: 26
+  epochs: 16
   batch_size: 8
-  augment_off_last_epochs: 5
+  augment_off_last_epochs: 4
 init: [out/train/lite/motion_compensation/best.pt, out/train/lite/optical_flow/best.pt]
 out_dir: out/train/lite/segmentation
 checkpoint_every_steps: 50

@@ -1,0 +1,124 @@
+"""`python -m applications.odometry`: LiDAR, events and fused odometry of one sequence.
+
+  python -m applications.odometry [--data-root R --seq S --masks model|results|gt|none --out OUT]
+
+KISS-ICP on the recording's LiDAR (with and without the points on moving objects), the pose
+net's window motions from OUT/S/segmentation (segmented with the checkpoint when absent), a GTSAM
+pose graph fusing both, all in camRect0. Without --seq it runs on the embedded default synthetic
+sequence (generated on first use); on DSEC set the data root (--data-root, data.root or
+$EVMOSEG_DATA). Missing inputs are listed in one line (exit code 2). Writes
+OUT/S/odometry/{events,lidar,lidar_masked,fused,gt}.txt, covariances.npz, metrics.json,
+run.json, trajectories.png, errors.png, config.yaml; `python -m evaluation.trajectory --table
+OUT` prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from evmoseg.cli import add_config_args, main_entry
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "odometry.yaml"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of `python -m applications.odometry`."""
+    parser = argparse.ArgumentParser(
+        prog="python -m applications.odometry",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--data-root", help="data root (default: data.root, $EVMOSEG_DATA, data/)")
+    parser.add_argument("--seq", help="sequence name (default: the embedded default sequence)")
+    parser.add_argument(
+        "--masks",
+        choices=["auto", "model", "results", "gt", "none"],
+        help="motion masks for the LiDAR filter (default: masks.source of the config; auto: "
+        "model if the checkpoint exists, else gt)",
+    )
+    parser.add_argument("--out", default="out", help="output folder (default: out)")
+    parser.add_argument("--checkpoint", help="segmentation checkpoint (masks and events odometry)")
+    parser.add_argument(
+        "--results",
+        help="folder holding S/segmentation (masks for --masks results, events odometry)",
+    )
+    parser.add_argument("--mode", choices=["batch", "isam2"], help="pose graph optimiser")
+    parser.add_argument("--no-progress", action="store_true")
+    add_config_args(parser, default_config=str(DEFAULT_CONFIG))
+    return parser
+
+
+def _fmt(m: dict | None, key: str, digits: int = 2) -> str:
+    value = None if m is None else m.get(key)
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def main(args: argparse.Namespace) -> int:
+    """Unpack the arguments, check the inputs, run the OdometryPipeline, print the numbers."""
+    from applications.odometry.config import OdometryConfig
+    from applications.odometry.inputs import missing_inputs, sequence_dir
+    from applications.odometry.pipeline import OdometryPipeline
+    from evmoseg.config import load_config, resolve_data_root
+    from evmoseg.data import open_sequence
+    from evmoseg.errors import DataError
+
+    flags = [
+        f"{key}={value}"
+        for key, value in (
+            ("masks.source", args.masks),
+            ("masks.checkpoint", args.checkpoint),
+            ("masks.results", args.results),
+            ("events.results", args.results),
+            ("graph.mode", args.mode),
+        )
+        if value is not None
+    ]
+    config = load_config(OdometryConfig, args.config, [*args.overrides, *flags])
+    root = resolve_data_root(args.data_root or config.data.root)
+    out = Path(args.out)
+    name = args.seq
+    if name is None:
+        from evmoseg.sim.dataset import ensure_default_sequence
+
+        name = ensure_default_sequence(root, progress=not args.no_progress).name
+    seq_dir = sequence_dir(root, name)
+    missing = missing_inputs(seq_dir, config, out)
+    if missing:
+        raise DataError(seq_dir, "missing " + "; ".join(missing))
+    seq = open_sequence(root, name, config.data)
+    result = OdometryPipeline(seq, config, out, progress=not args.no_progress).run()
+    m = result.metrics
+    print(
+        f"{result.sequence}: {result.keys} keys over {result.duration_s:.1f} s, path "
+        f"{m['path_length_m']:.1f} m, masks {result.masks.value}, lengths "
+        f"{'short (10..80 m)' if m['short_lengths'] else 'standard (100..800 m)'}, backend "
+        f"{result.backend_realtime_factor:.1f}x real time"
+    )
+    for ref in ("vs_gt", "vs_lidar"):
+        if m[ref] is None:
+            continue
+        for src, sm in m[ref].items():
+            if sm is None:
+                print(f"  {ref:8s} {src:13s} absent")
+                continue
+            print(
+                f"  {ref:8s} {src:13s} trans {_fmt(sm, 'trans_pct')} %  rot "
+                f"{_fmt(sm, 'rot_deg_per_100m')} deg/100m  ATE {_fmt(sm, 'ate_m', 3)} m  "
+                f"({sm['segments']} segments)"
+            )
+    if m["dynamic_points"]:
+        d = m["dynamic_points"]
+        print(
+            f"  dynamic points removed {_fmt(d, 'removed_fraction', 3)}, static lost "
+            f"{_fmt(d, 'static_lost_fraction', 3)}"
+        )
+    for flag in result.flags:
+        print(f"  flag: {flag}")
+    print(f"wrote {result.out_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main_entry(build_parser, main))

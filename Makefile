@@ -54,15 +54,23 @@ train-lite: setup
 	$(PY) -m evmoseg.train --config configs/train/lite/segmentation.yaml
 
 # The paper's table 4 and the EV-IMO-style rows of table 1 (needs the lite stages above): train
-# each row with the short schedule of configs/train/lite/ablation.yaml and score it (out/ablation).
+# each row with the short schedule of configs/ablation/lite.yaml and score it (out/ablation).
 ablation-lite: setup
 	$(PY) -m evaluation.ablation --out out
 
-# Every stored result the tables read, on the synthetic test and odometry splits, then the tables.
+# Every stored result the tables read, on the synthetic test and odometry splits, then the tables
+# (the applications segment each sequence once into out/<seq>/segmentation and share it).
+TEST_SEQS := synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00
+ODOMETRY_SEQS := synth_city_odo_00 synth_suburb_odo_00 synth_dynamic_odo_00
 results-lite: setup
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml
 	$(PY) -m evaluation.split --split test --checkpoint checkpoints/evmoseg-lite-synthetic.pt --out out/segmentation/lite
-	for s in synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00; do \
-	  $(PY) -m applications.keypoints --seq $$s --masks results --results out/segmentation/lite --out out --no-progress && \
-	  $(PY) -m applications.ground --seq $$s --masks results --results out/segmentation/lite --out out --no-progress || exit 1; \
+	for s in $(TEST_SEQS); do \
+	  for app in keypoints ground odometry; do \
+	    $(PY) -m applications.$$app --seq $$s --masks model --out out --no-progress || exit 1; \
+	  done; \
+	done
+	for s in $(ODOMETRY_SEQS); do \
+	  $(PY) -m applications.odometry --seq $$s --masks model --out out --no-progress || exit 1; \
 	done
 	$(PY) -m evaluation.tables --results out --out out/tables.md

@@ -1,6 +1,6 @@
 """Train and score the ablation rows: `python -m evaluation.ablation [--out OUT] [--rows a,b]`.
 
-Each row of configs/train/lite/ablation.yaml is the base segmentation config plus the shared
+Each row of configs/ablation/lite.yaml is the base segmentation config plus the shared
 schedule plus the row's overrides; it trains into TRAIN_DIR/<row> (resuming) and is scored on the
 split into OUT/ablation/<row>/summary.json (`evaluation.split`), which `evaluation.tables` reads.
 The frozen depth, pose and flow networks come from the base config's `init` checkpoints; a row
@@ -10,7 +10,6 @@ that does not use them ignores them.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from pathlib import Path
 
@@ -18,10 +17,7 @@ from evmoseg.cli import add_config_args, main_entry
 from evmoseg.config import Config, load_config, resolve_data_root
 from evmoseg.errors import ConfigError
 
-log = logging.getLogger(__name__)
-DEFAULT_CONFIG = (
-    Path(__file__).resolve().parents[1] / "configs" / "train" / "lite" / "ablation.yaml"
-)
+DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "ablation" / "lite.yaml"
 
 
 class AblationConfig(Config):

@@ -38,3 +38,14 @@ def test_rows_train_and_score(tiny_data, tiny_checkpoint, tmp_path):
         stored = json.loads((tmp_path / "out/ablation" / row / "summary.json").read_text())
         assert stored["train_config"]["model"]["use_mc"] is (row == "mc")
         assert (tmp_path / "train" / row / "best.pt").is_file()
+
+
+def test_shipped_ablation_config_loads():
+    from evaluation.ablation import DEFAULT_CONFIG
+    from evmoseg.config import load_config
+
+    cfg = load_config(AblationConfig, DEFAULT_CONFIG)
+    assert {"raw", "mc", "mc_of", "mc_of_tam", "evimo", "evimo_ecn"} <= set(cfg.rows)
+    raw = row_train_config(cfg, "raw")
+    assert not (raw.model.use_mc or raw.model.use_flow or raw.model.tam)
+    assert row_train_config(cfg, "evimo").model.architecture == "evimo"

@@ -346,3 +346,15 @@ def test_baselines_shapes_and_gradients(architecture, cls):
     loss.backward()
     for name, p in net.named_parameters():
         assert p.grad is not None and p.grad.abs().sum() > 0, name
+
+
+def test_pose_head_scales_translation_separately():
+    from evmoseg.models.pose import PoseHead
+
+    torch.manual_seed(0)
+    a, b = PoseHead(8, 0.01), PoseHead(8, 0.01, translation_scale=1.0)
+    b.load_state_dict(a.state_dict())  # the scales are not weights: old checkpoints still load
+    x = torch.randn(2, 8, 3, 4)
+    xa, xb = a(x), b(x)
+    assert torch.allclose(xa[:, :3], xb[:, :3])
+    assert torch.allclose(xa[:, 3:] * 100, xb[:, 3:], rtol=1e-5, atol=1e-7)

@@ -14,32 +14,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from evmoseg.cli import add_config_args, main_entry
+from applications.cli import build_app_parser, mask_overrides, sequence_name
+from evmoseg.cli import main_entry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "keypoints.yaml"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of `python -m applications.keypoints`."""
-    parser = argparse.ArgumentParser(
-        prog="python -m applications.keypoints",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--data-root", help="data root (default: $EVMOSEG_DATA or data/)")
-    parser.add_argument("--seq", help="sequence name (default: the embedded default sequence)")
-    parser.add_argument(
-        "--masks",
-        choices=["auto", "model", "results", "gt", "none"],
-        help="motion masks (default: masks.source of the config, auto: model if the checkpoint "
-        "exists, else gt)",
-    )
-    parser.add_argument("--out", default="out", help="output folder (default: out)")
-    parser.add_argument("--checkpoint", help="segmentation checkpoint for --masks model")
-    parser.add_argument("--results", help="folder holding S/segmentation for --masks results")
-    parser.add_argument("--no-progress", action="store_true")
-    add_config_args(parser, default_config=str(DEFAULT_CONFIG))
-    return parser
+    return build_app_parser("python -m applications.keypoints", __doc__, DEFAULT_CONFIG)
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:
@@ -53,22 +36,9 @@ def main(args: argparse.Namespace) -> int:
     from evmoseg.config import load_config, resolve_data_root
     from evmoseg.data import open_sequence
 
-    flags = [
-        f"masks.{key}={value}"
-        for key, value in (
-            ("source", args.masks),
-            ("checkpoint", args.checkpoint),
-            ("results", args.results),
-        )
-        if value is not None
-    ]
-    config = load_config(KeypointsConfig, args.config, [*args.overrides, *flags])
+    config = load_config(KeypointsConfig, args.config, [*args.overrides, *mask_overrides(args)])
     root = resolve_data_root(args.data_root or config.data.root)
-    name = args.seq
-    if name is None:
-        from evmoseg.sim.dataset import ensure_default_sequence
-
-        name = ensure_default_sequence(root, progress=not args.no_progress).name
+    name = sequence_name(args, root)
     seq = open_sequence(root, name, config.data)
     result = KeypointPipeline(seq, config, Path(args.out), progress=not args.no_progress).run()
     print(

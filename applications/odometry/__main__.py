@@ -18,35 +18,22 @@ import argparse
 import sys
 from pathlib import Path
 
-from evmoseg.cli import add_config_args, main_entry
+from applications.cli import build_app_parser, mask_overrides, sequence_name
+from evmoseg.cli import main_entry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "odometry.yaml"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of `python -m applications.odometry`."""
-    parser = argparse.ArgumentParser(
-        prog="python -m applications.odometry",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--data-root", help="data root (default: data.root, $EVMOSEG_DATA, data/)")
-    parser.add_argument("--seq", help="sequence name (default: the embedded default sequence)")
-    parser.add_argument(
-        "--masks",
-        choices=["auto", "model", "results", "gt", "none"],
-        help="motion masks for the LiDAR filter (default: masks.source of the config; auto: "
-        "model if the checkpoint exists, else gt)",
-    )
-    parser.add_argument("--out", default="out", help="output folder (default: out)")
-    parser.add_argument("--checkpoint", help="segmentation checkpoint (masks and events odometry)")
-    parser.add_argument(
-        "--results",
-        help="folder holding S/segmentation (masks for --masks results, events odometry)",
+    parser = build_app_parser(
+        "python -m applications.odometry",
+        __doc__,
+        DEFAULT_CONFIG,
+        masks_help="motion masks for the LiDAR filter",
+        results_help="folder holding S/segmentation (masks for --masks results, events odometry)",
     )
     parser.add_argument("--mode", choices=["batch", "isam2"], help="pose graph optimiser")
-    parser.add_argument("--no-progress", action="store_true")
-    add_config_args(parser, default_config=str(DEFAULT_CONFIG))
     return parser
 
 
@@ -64,25 +51,15 @@ def main(args: argparse.Namespace) -> int:
     from evmoseg.data import open_sequence
     from evmoseg.errors import DataError
 
-    flags = [
-        f"{key}={value}"
-        for key, value in (
-            ("masks.source", args.masks),
-            ("masks.checkpoint", args.checkpoint),
-            ("masks.results", args.results),
-            ("events.results", args.results),
-            ("graph.mode", args.mode),
-        )
-        if value is not None
-    ]
+    flags = [*mask_overrides(args)]
+    if args.results is not None:
+        flags.append(f"events.results={args.results}")
+    if args.mode is not None:
+        flags.append(f"graph.mode={args.mode}")
     config = load_config(OdometryConfig, args.config, [*args.overrides, *flags])
     root = resolve_data_root(args.data_root or config.data.root)
     out = Path(args.out)
-    name = args.seq
-    if name is None:
-        from evmoseg.sim.dataset import ensure_default_sequence
-
-        name = ensure_default_sequence(root, progress=not args.no_progress).name
+    name = sequence_name(args, root)
     seq_dir = sequence_dir(root, name)
     missing = missing_inputs(seq_dir, config, out)
     if missing:

@@ -74,7 +74,8 @@ def plot_errors(
         ax.set_xlabel("segment length [m]" + (" (short lengths)" if short else ""))
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    ax_t.legend()
+    if ax_t.lines:  # a run too short for any segment has no curves
+        ax_t.legend()
     fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path, dpi)

@@ -112,7 +112,7 @@ class _JointSfMNet(nn.Module):
         self.decoder = nn.ModuleList(decoder)
         self.depth_head = nn.Conv2d(decoder_channels, 1, 3, padding=1)
         self.mask_head = nn.Conv2d(decoder_channels, 1, 3, padding=1)
-        self.pose_head = PoseHead(bottleneck_channels, cfg.pose_scale)
+        self.pose_head = PoseHead(bottleneck_channels, cfg.pose_scale, cfg.pose_translation_scale)
 
     def forward(self, events: Tensor) -> JointOutput:
         """events: (B, num_bins, H, W) -> depth (B, 1, H, W) m, xi (B, 6), mask logits

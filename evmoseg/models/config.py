@@ -25,7 +25,8 @@ class ModelConfig(Config):
     encoder_weights: a local .pth state_dict of a torchvision ResNet (None: random init).
     num_bins: channels of the input event frame stack.
     min_depth_m, max_depth_m: range of the depth head.
-    pose_scale: factor on the raw pose output, so that training starts near identity.
+    pose_scale: factor on the raw pose output, so that training starts near identity;
+    pose_translation_scale: the factor on its translation instead (None: pose_scale).
     flow_scale: pixels per unit of the (linear) flow head output.
     tam, tam_heads, tam_memory: temporal attention at the segmentation bottleneck, its heads and
     the number of previous steps the caller keeps as memory at inference.
@@ -40,6 +41,7 @@ class ModelConfig(Config):
     min_depth_m: float = Field(1.0, gt=0)
     max_depth_m: float = Field(100.0, gt=0)
     pose_scale: float = Field(0.01, gt=0)
+    pose_translation_scale: float | None = Field(None, gt=0)
     flow_scale: float = Field(20.0, gt=0)
     tam: bool = True
     tam_heads: int = Field(4, ge=1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from evmoseg.models.config import ModelConfig
@@ -13,12 +14,14 @@ class PoseHead(nn.Module):
     """(B, C, h, w) features -> (B, 6) axis-angle rotation then translation.
 
     Global average pooling, a 1x1 conv to 6 values, times `scale` (~0.01) so that training starts
-    near the identity motion.
+    near the identity motion; the translation by `translation_scale` (None: `scale`) instead, as
+    a car moves ~1 m per window: at 0.01 the head would need raw outputs near 100.
     """
 
-    def __init__(self, in_channels: int, scale: float):
+    def __init__(self, in_channels: int, scale: float, translation_scale: float | None = None):
         super().__init__()
-        self.scale = scale
+        t_scale = scale if translation_scale is None else translation_scale
+        self.register_buffer("scale", torch.tensor([scale] * 3 + [t_scale] * 3), persistent=False)
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.conv = nn.Conv2d(in_channels, 6, 1)
 
@@ -42,7 +45,9 @@ class PoseNet(nn.Module):
             stages=cfg.encoder_stages,
             encoder_only=True,
         )
-        self.head = PoseHead(self.backbone.encoder_channels[-1], cfg.pose_scale)
+        self.head = PoseHead(
+            self.backbone.encoder_channels[-1], cfg.pose_scale, cfg.pose_translation_scale
+        )
 
     def forward(self, events: Tensor) -> PoseOutput:
         """events: (B, num_bins, H, W) -> xi (B, 6)."""

@@ -1,0 +1,52 @@
+"""Command-line plumbing shared by the applications: the common flags, the mask overrides, the
+sequence (the embedded default when none is named)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from evmoseg.cli import add_config_args
+
+
+def build_app_parser(
+    prog: str,
+    description: str | None,
+    default_config: Path,
+    masks_help: str = "motion masks",
+    results_help: str = "folder holding S/segmentation for --masks results",
+) -> argparse.ArgumentParser:
+    """A parser with --data-root, --seq, --masks, --out, --checkpoint, --results, --no-progress
+    and the config flags; an application adds its own flags to it."""
+    parser = argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--data-root", help="data root (default: data.root, $EVMOSEG_DATA, data/)")
+    parser.add_argument("--seq", help="sequence name (default: the embedded default sequence)")
+    parser.add_argument(
+        "--masks",
+        choices=["auto", "model", "results", "gt", "none"],
+        help=f"{masks_help} (default: masks.source of the config; auto: model if the checkpoint "
+        "exists, else gt)",
+    )
+    parser.add_argument("--out", default="out", help="output folder (default: out)")
+    parser.add_argument("--checkpoint", help="segmentation checkpoint for --masks model")
+    parser.add_argument("--results", help=results_help)
+    parser.add_argument("--no-progress", action="store_true")
+    add_config_args(parser, default_config=str(default_config))
+    return parser
+
+
+def mask_overrides(args: argparse.Namespace) -> list[str]:
+    """The config overrides the mask flags stand for (masks.source/checkpoint/results)."""
+    flags = (("source", args.masks), ("checkpoint", args.checkpoint), ("results", args.results))
+    return [f"masks.{key}={value}" for key, value in flags if value is not None]
+
+
+def sequence_name(args: argparse.Namespace, root: Path) -> str:
+    """--seq, or the embedded default sequence (generated under `root` on first use)."""
+    if args.seq is not None:
+        return args.seq
+    from evmoseg.sim.dataset import ensure_default_sequence
+
+    return ensure_default_sequence(root, progress=not args.no_progress).name

@@ -29,7 +29,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from applications.odometry.trajectory_error import (
     SHORT_LENGTHS_M,
@@ -48,6 +47,7 @@ from applications.odometry.trajectory_error import (
     step_for_rate,
 )
 from evmoseg.cli import main_entry
+from evmoseg.data.poses import read_tum
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open
 
@@ -96,31 +96,8 @@ def read_kitti(path: str | Path) -> np.ndarray:
 
 def read_tum_file(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(t_us (N,), T (N, 4, 4)) of a TUM file; rows repeating the previous timestamp are dropped
-    with a warning (real ground-truth files have them: TUM fr2/desk), decreasing times are an
-    error."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "trajectory file not found")
-    try:
-        data = np.loadtxt(path, comments="#", ndmin=2)
-    except ValueError as e:
-        raise DataError(path, f"not a TUM trajectory ({e})") from e
-    if data.size == 0 or data.shape[1] != 8:
-        raise DataError(path, f"TUM rows need 8 columns (t x y z qx qy qz qw), got {data.shape}")
-    if not np.isfinite(data).all():
-        raise DataError(path, "trajectory contains NaN or inf")
-    t_us = np.round(data[:, 0] * 1e6).astype(np.int64)
-    dt = np.diff(t_us)
-    if (dt < 0).any():
-        raise DataError(path, f"timestamps decrease at row {int(np.argmax(dt < 0)) + 2}")
-    keep = np.concatenate(([True], dt > 0))
-    if not keep.all():
-        log.warning("%s: dropped %d rows repeating a timestamp", path, int((~keep).sum()))
-    data, t_us = data[keep], t_us[keep]
-    T = np.tile(np.eye(4), (len(data), 1, 1))
-    T[:, :3, :3] = Rotation.from_quat(data[:, 4:8]).as_matrix()
-    T[:, :3, 3] = data[:, 1:4]
-    return t_us, T
+    with a warning (real ground-truth files have them: TUM fr2/desk)."""
+    return read_tum(path, repeated_times="drop")
 
 
 def score_files(

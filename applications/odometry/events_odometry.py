@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from evmoseg.data.poses import read_tum
 from evmoseg.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -55,23 +55,5 @@ def read_events_odometry(path: str | Path) -> EventsTrajectory:
     path = Path(path)
     if not path.is_file():
         raise DataError(path, "events odometry file not found")
-    try:
-        data = np.loadtxt(path, comments="#", ndmin=2)
-    except ValueError as e:
-        raise DataError(path, f"not a TUM trajectory ({e})") from e
-    if data.shape[0] < 2 or data.shape[1] != 8:
-        raise DataError(path, f"need >= 2 TUM rows of 8 columns, got shape {data.shape}")
-    if not np.isfinite(data[:, 0]).all():
-        raise DataError(path, "timestamps contain NaN or inf")
-    t_us = np.round(data[:, 0] * 1e6).astype(np.int64)
-    if np.any(np.diff(t_us) <= 0):
-        raise DataError(path, "timestamps are not strictly increasing")
-    T = np.full((len(data), 4, 4), np.nan)
-    finite = np.isfinite(data[:, 1:]).all(axis=1)
-    finite &= np.linalg.norm(np.where(np.isfinite(data[:, 4:]), data[:, 4:], 0), axis=1) > 0
-    T[finite] = np.eye(4)
-    T[finite, :3, :3] = Rotation.from_quat(data[finite, 4:8]).as_matrix()
-    T[finite, :3, 3] = data[finite, 1:4]
-    if not finite.all():
-        log.warning("%s: %d of %d poses are not finite", path, (~finite).sum(), len(finite))
+    t_us, T = read_tum(path, nonfinite_poses="nan", min_rows=2)
     return EventsTrajectory(t_us, T, path)

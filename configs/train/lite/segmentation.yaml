@@ -10,15 +10,13 @@ data:
   val: [synth_city_val_00, synth_dynamic_val_00]
   windows:
     resolution: [160, 120]
-    augment: {enabled: true, scale: [0.9, 1.2], crop: [128, 96], hflip: 0.5}
+    augment: {enabled: true, scale: [0.8, 1.25], crop: [128, 96], hflip: 0.5}
   num_workers: 1
 optim:
   lr: 0.0003
-  schedule: cosine
-  min_lr: 0.00001
   epochs: 16
   batch_size: 8
-  augment_off_last_epochs: 4
+  augment_off_last_epochs: 1
 init: [out/train/lite/motion_compensation/best.pt, out/train/lite/optical_flow/best.pt]
 out_dir: out/train/lite/segmentation
 checkpoint_every_steps: 50

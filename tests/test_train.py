@@ -96,6 +96,15 @@ def test_bad_configs(tiny_data, tmp_path):
         train(cfg, progress=False)
 
 
+def test_init_refuses_other_output_scales(tiny_data, tiny_checkpoint, tmp_path):
+    mc = tiny_checkpoint.parents[1] / "motion_compensation" / "best.pt"
+    cfg = tiny_train_config(
+        tiny_data, tmp_path, "segmentation", f"init=[{mc}]", "model.pose_translation_scale=1.0"
+    )
+    with pytest.raises(ConfigError, match="pose_translation_scale: None there, 1.0 here"):
+        build_nets(cfg)
+
+
 @pytest.mark.slow
 def test_ddp_two_processes_gloo(tiny_data, tmp_path):
     """torchrun with two CPU processes (gloo): both ranks agree, rank 0 writes the checkpoint."""

@@ -135,6 +135,7 @@ def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str]]:
     trained = [n for n in TRAINED_NETS[cfg.stage] if n in nets]
     for path in cfg.init:
         ckpt = load_checkpoint(path)
+        _check_output_scales(cfg, ckpt, path)
         trained_there = TRAINED_NETS.get(ckpt.get("stage", ""), ())
         for name, state in ckpt["nets"].items():
             if name in nets and (name not in trained or name in trained_there):
@@ -145,6 +146,31 @@ def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str]]:
         net.requires_grad_(name in trained)
         net.train(name in trained)
     return nets, trained
+
+
+# Model settings that scale network outputs without showing in the weights: a frozen network
+# loaded under other values would silently predict other depths, motions or flows.
+OUTPUT_SCALES = (
+    "num_bins",
+    "min_depth_m",
+    "max_depth_m",
+    "pose_scale",
+    "pose_translation_scale",
+    "flow_scale",
+)
+
+
+def _check_output_scales(cfg: TrainConfig, ckpt: dict, path) -> None:
+    """Raise ConfigError when an init checkpoint was trained with other output scales."""
+    theirs = ckpt.get("model_config") or {}
+    ours = cfg.model.model_dump()
+    differ = [
+        f"{k}: {theirs[k]} there, {ours[k]} here"
+        for k in OUTPUT_SCALES
+        if k in theirs and theirs[k] != ours[k]
+    ]
+    if differ:
+        raise ConfigError(f"init checkpoint {path} has other output scales: {'; '.join(differ)}")
 
 
 @torch.no_grad()

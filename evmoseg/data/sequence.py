@@ -60,7 +60,7 @@ class SequenceFormat:
 
 
 _REGISTRY: dict[str, SequenceFormat] = {}
-SPLITS = ("train", "test", "val")
+SPLITS = ("train", "test", "val", "odometry")  # odometry: the synthetic long drives
 
 
 def register_format(fmt: SequenceFormat) -> None:
@@ -79,7 +79,7 @@ def candidate_paths(data_root: Path, name: str) -> list[Path]:
 
 
 def open_sequence(data_root: str | Path, name: str, config: DataConfig | None = None) -> Sequence:
-    """Open sequence `name` under `data_root`, finding its split (train/test/val) and format."""
+    """Open sequence `name` under `data_root`, finding its split (one of SPLITS) and format."""
     from evmoseg.data.config import DataConfig
 
     config = config or DataConfig()

@@ -23,12 +23,10 @@ from tqdm import tqdm
 
 from evmoseg.cli import add_config_args, main_entry
 from evmoseg.config import CONFIG_DIR, Config, load_config, save_config
+from evmoseg.data.sequence import SPLITS
 from evmoseg.errors import ConfigError
 
 log = logging.getLogger(__name__)
-
-
-SPLITS = ("train", "val", "test", "odometry")  # odometry: longer drives, never trained on
 
 
 class SequenceSpec(Config):

@@ -23,7 +23,6 @@ from evmoseg.segment import SegmentConfig
 from evmoseg.train.config import TrainConfig
 
 PAPER_TEX = REPO_ROOT.parent / "shared" / "paper" / "out-of-the-room.tex"
-LITE_RESULTS = REPO_ROOT / "out" / "lite-synthetic-test"
 SYNTH = ["synth_city_test_00", "synth_dynamic_test_00", "synth_suburb_test_00"]
 ROWS = {
     "raw": ["model.use_mc=false", "model.use_flow=false", "model.tam=false"],
@@ -341,21 +340,26 @@ def test_ablation_rows_are_identified_by_config_not_folder(tmp_path):
         write_tables(out, out / "tables.md")
 
 
-def test_summary_writer_matches_evaluation_split_keys():
+@pytest.fixture(scope="module")
+def real_split_results(tiny_data, tiny_checkpoint, tmp_path_factory) -> Path:
+    """A results folder written by evaluation.split itself (tiny data, val split)."""
+    from evaluation.split import score_split
+
+    out = tmp_path_factory.mktemp("split")
+    score_split(tiny_data, "val", tiny_checkpoint, out, progress=False)
+    return out
+
+
+def test_summary_writer_matches_evaluation_split_keys(real_split_results):
     """The summaries above carry exactly the keys of a real evaluation.split summary."""
-    if not (LITE_RESULTS / "summary.json").is_file():
-        pytest.skip(f"no stored results at {LITE_RESULTS}")
-    real = json.loads((LITE_RESULTS / "summary.json").read_text())
+    real = json.loads((real_split_results / "summary.json").read_text())
     assert set(real) == SEG_KEYS
 
 
-def test_real_lite_results_folder(tmp_path):
-    if not (LITE_RESULTS / "summary.json").is_file():
-        pytest.skip(f"no stored results at {LITE_RESULTS}")
+def test_real_split_results_folder(real_split_results, tmp_path):
     out = tmp_path / "OUT"
-    skip = shutil.ignore_patterns("depth_flow", "masks")  # 178 MB the tables never read
-    shutil.copytree(LITE_RESULTS, out / "segmentation" / "lite", ignore=skip)
-    summary = json.loads((LITE_RESULTS / "summary.json").read_text())
+    shutil.copytree(real_split_results, out / "segmentation" / "lite")
+    summary = json.loads((real_split_results / "summary.json").read_text())
     args = ["--results", str(out), "--out", str(out / "tables.md")]
     assert main_entry(build_parser, main, args) == 0
     t1b = section((out / "tables.md").read_text(), "Table 1b")
@@ -365,5 +369,5 @@ def test_real_lite_results_folder(tmp_path):
     # evaluation.split's own folder as OUT: its summary is the main model
     lite = out / "segmentation" / "lite"
     md = write_tables(lite, tmp_path / "lite.md").markdown.read_text()
-    assert "| lite (OUT) | synthetic (evmoseg.sim) test |" in md
+    assert f" {summary['split']} | segmentation stage:" in md and "| lite (OUT) |" in md
     assert f"| {100 * summary['iou']:.2f} | {100 * summary['miou']:.2f} |" in md

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from applications.ground.labels import GroundLabel
-from evmoseg.data.timestamps import read_timestamps_us
+from applications.lidar_labels import GtLidarLabels
 from evmoseg.errors import DataError
 
 GT_GROUND, GT_STATIC, GT_DYNAMIC = 0, 1, 2
@@ -113,31 +113,6 @@ class GroundEvaluation:
                 "static_lost": self.static_lost,
             },
         }
-
-
-class GtLidarLabels:
-    """A synthetic sequence's per-point GT (gt/lidar/NNNNNN.npz `labels`: 0 ground, 1 static,
-    2 dynamic, in the bag's point order), found by scan stamp (gt/lidar/timestamps.txt)."""
-
-    def __init__(self, gt_dir: Path):
-        self.gt_dir = Path(gt_dir)
-        self.times_us = read_timestamps_us(self.gt_dir / "timestamps.txt")
-
-    def labels(self, t_us: int, num_points: int) -> np.ndarray:
-        """(num_points,) uint8 GT labels of the scan stamped t_us; DataError when missing."""
-        i = int(np.searchsorted(self.times_us, t_us))
-        if i >= len(self.times_us) or self.times_us[i] != t_us:
-            raise DataError(self.gt_dir / "timestamps.txt", f"no GT labels for the scan at {t_us}")
-        path = self.gt_dir / f"{i:06d}.npz"
-        if not path.is_file():
-            raise DataError(path, "GT LiDAR labels not found")
-        with np.load(path) as data:
-            if "labels" not in data.files:
-                raise DataError(path, "no `labels` array")
-            labels = data["labels"]
-        if labels.shape != (num_points,):
-            raise DataError(path, f"{labels.shape} labels for a scan of {num_points} points")
-        return labels
 
 
 def score_labels_dir(labels_dir: Path, gt: GtLidarLabels) -> GroundEvaluation:

@@ -1,56 +1,16 @@
-"""Counts of the dynamic-point removal against the simulator's per-point LiDAR labels.
-
-`gt/lidar/NNNNNN.npz` holds `labels` (uint8: 0 ground, 1 static, 2 dynamic) per point of scan N
-of the bag, in the bag's point order, with the scan stamps in `gt/lidar/timestamps.txt`.
-`DynamicPointCounts` accumulates, over all points and over the points in the camera's view, how
-many dynamic points the filter removed and how many static (ground or static) points it lost.
+"""Counts of the dynamic-point removal against the synthetic per-point LiDAR labels
+(applications.lidar_labels): `DynamicPointCounts` accumulates, over all points and over the
+points in the camera's view, how many dynamic points the filter removed and how many static
+(ground or static) points it lost.
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from evmoseg.data.timestamps import read_timestamps_us
-
-log = logging.getLogger(__name__)
-
-DYNAMIC_LABEL = 2
-
-
-class LidarLabels:
-    """Per-point GT labels of the scans of a sequence (folder `gt/lidar`), looked up by stamp."""
-
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
-        self.times_us = read_timestamps_us(self.folder / "timestamps.txt")
-
-    @classmethod
-    def find(cls, seq_dir: Path) -> LidarLabels | None:
-        """The labels of the sequence in `seq_dir`, or None when it has none."""
-        folder = Path(seq_dir) / "gt" / "lidar"
-        return cls(folder) if (folder / "timestamps.txt").is_file() else None
-
-    def for_scan(self, t_us: int, num_points: int) -> np.ndarray | None:
-        """(N,) uint8 labels of the scan stamped t_us with num_points points, or None (no
-        labels for that stamp, or a different point count: logged)."""
-        i = int(np.searchsorted(self.times_us, t_us))
-        if i >= len(self.times_us) or self.times_us[i] != t_us:
-            return None
-        path = self.folder / f"{i:06d}.npz"
-        if not path.is_file():
-            return None
-        with np.load(path) as data:
-            labels = np.asarray(data["labels"])
-        if len(labels) != num_points:
-            log.warning(
-                "%s: %d labels for %d points, scan not scored", path, len(labels), num_points
-            )
-            return None
-        return labels
+from applications.lidar_labels import DYNAMIC_LABEL
 
 
 @dataclass

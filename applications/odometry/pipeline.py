@@ -33,6 +33,7 @@ import numpy as np
 from tqdm import tqdm
 
 from applications.lidar_filter import dynamic_points_in, project_to_camera
+from applications.lidar_labels import GtLidarLabels
 from applications.masks import MaskSource, MotionMasks, default_checkpoint, open_masks
 from applications.odometry.association import (
     interpolate_poses,
@@ -40,7 +41,7 @@ from applications.odometry.association import (
     relative_motions,
 )
 from applications.odometry.config import OdometryConfig
-from applications.odometry.dynamic_points import DynamicPointCounts, LidarLabels
+from applications.odometry.dynamic_points import DynamicPointCounts
 from applications.odometry.events_odometry import (
     EVENTS_ODOMETRY_FILE,
     EventsTrajectory,
@@ -212,7 +213,7 @@ class OdometryPipeline:
         margin_us = int(cfg.graph.window_s * 1e6)
         raw = LidarOdometry(cfg.lidar)
         masked = LidarOdometry(cfg.lidar) if masks is not None else None
-        labels = LidarLabels.find(self.seq.path) if masks is not None else None
+        labels = GtLidarLabels.find(self.seq.path) if masks is not None else None
         counts = DynamicPointCounts() if labels is not None else None
         K, resolution = self.seq.calibration.K_rect0, self.seq.resolution
         raw_s = masked_s = read_s = 0.0
@@ -245,7 +246,7 @@ class OdometryPipeline:
                 times = None if scan.t_point_us is None else scan.t_point_us[keep]
                 masked.register(scan.points[keep], times, scan.t_us)
                 masked_s += time.perf_counter() - t0
-                gt = labels.for_scan(scan.t_us, scan.num_points) if labels else None
+                gt = _gt_labels(labels, scan)
                 if gt is not None:
                     counts.add(gt, moving, proj.in_view)
             t_read = time.perf_counter()
@@ -549,6 +550,18 @@ class OdometryPipeline:
                 f,
                 indent=2,
             )
+
+
+def _gt_labels(labels: GtLidarLabels | None, scan: LidarScan) -> np.ndarray | None:
+    """The scan's GT point labels, or None (real data, or a scan without labels: logged, the
+    scan is not counted)."""
+    if labels is None:
+        return None
+    try:
+        return labels.labels(scan.t_us, scan.num_points)
+    except DataError as e:
+        log.warning("%s: scan not scored", e)
+        return None
 
 
 def _view_time_us(scan: LidarScan, in_view: np.ndarray) -> int:

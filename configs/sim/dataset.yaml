@@ -22,6 +22,6 @@ splits:
   # Longer drives (>= 100 m) for the odometry targets (KITTI segments start at 100 m); never
   # used in training.
   odometry:
-    - {seq: synth_city_odo_00, profile: city, seed: 400, duration_s: 25.0}
+    - {seq: synth_city_odo_00, profile: city, seed: 400, duration_s: 30.0}
     - {seq: synth_suburb_odo_00, profile: suburb, seed: 410, duration_s: 20.0}
     - {seq: synth_dynamic_odo_00, profile: dynamic, seed: 420, duration_s: 20.0}

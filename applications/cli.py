@@ -43,6 +43,18 @@ def mask_overrides(args: argparse.Namespace) -> list[str]:
     return [f"masks.{key}={value}" for key, value in flags if value is not None]
 
 
+def resolve_run(args: argparse.Namespace, config_cls, extra_overrides: tuple[str, ...] = ()):
+    """(config, data root, sequence name) of an application run: the YAML with --set and the
+    mask flags (plus `extra_overrides`) applied, --data-root or the config's root, --seq or the
+    embedded default sequence."""
+    from evmoseg.config import load_config, resolve_data_root
+
+    overrides = [*args.overrides, *mask_overrides(args), *extra_overrides]
+    config = load_config(config_cls, args.config, overrides)
+    root = resolve_data_root(args.data_root or config.data.root)
+    return config, root, sequence_name(args, root)
+
+
 def sequence_name(args: argparse.Namespace, root: Path) -> str:
     """--seq, or the embedded default sequence (generated under `root` on first use)."""
     if args.seq is not None:

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from applications.masks import covering_mask_index
 from evmoseg.config import Config
 
 
@@ -248,17 +249,3 @@ def dynamic_points_timed(
         )
         moving |= dynamic_points_in(part, masks.read(int(i)), cfg, resolution)
     return moving
-
-
-def covering_mask_index(times_us: np.ndarray, t_us: np.ndarray, window_us: int) -> np.ndarray:
-    """(N,) int64 index of the mask whose window (end - window_us, end] covers each time in
-    t_us (N,) microseconds, given sorted window ends times_us (M,); -1 where none does.
-
-    Example, ends [100, 200], window 100: t = 0 -> -1, 1 -> 0, 100 -> 0, 101 -> 1, 201 -> -1.
-    """
-    times_us = np.asarray(times_us, np.int64)
-    t_us = np.asarray(t_us, np.int64)
-    which = np.searchsorted(times_us, t_us, side="left")
-    valid = which < len(times_us)
-    valid[valid] &= times_us[which[valid]] - t_us[valid] < window_us
-    return np.where(valid, which, -1).astype(np.int64)

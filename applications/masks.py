@@ -75,6 +75,20 @@ def index_not_after(times_us: np.ndarray, t_us: int, tolerance_us: int) -> int |
     return i
 
 
+def covering_mask_index(times_us: np.ndarray, t_us: np.ndarray, window_us: int) -> np.ndarray:
+    """(N,) int64 index of the mask whose window (end - window_us, end] covers each time in
+    t_us (N,) microseconds, given sorted window ends times_us (M,); -1 where none does.
+
+    Example, ends [100, 200], window 100: t = 0 -> -1, 1 -> 0, 100 -> 0, 101 -> 1, 201 -> -1.
+    """
+    times_us = np.asarray(times_us, np.int64)
+    t_us = np.asarray(t_us, np.int64)
+    which = np.searchsorted(times_us, t_us, side="left")
+    valid = which < len(times_us)
+    valid[valid] &= times_us[which[valid]] - t_us[valid] < window_us
+    return np.where(valid, which, -1).astype(np.int64)
+
+
 def _disc(radius_px: int) -> np.ndarray:
     """(2r+1, 2r+1) uint8 kernel of the pixels within radius_px of the centre (OpenCV's
     MORPH_ELLIPSE is a coarser shape at small radii)."""
@@ -140,10 +154,8 @@ class MotionMasks:
     def covering(self, t_us: int, window_us: int) -> np.ndarray | None:
         """(H, W) bool mask of the window (end - window_us, end] that contains t_us (the first
         mask time >= t_us, if it is less than window_us later), or None."""
-        i = int(np.searchsorted(self.times_us, t_us, side="left"))
-        if i >= len(self.times_us) or int(self.times_us[i]) - t_us >= window_us:
-            return None
-        return self.read(i)
+        i = int(covering_mask_index(self.times_us, np.array([t_us]), window_us)[0])
+        return None if i < 0 else self.read(i)
 
 
 def gt_masks(seq, tolerance_us: int, dilation_px: int = 0) -> MotionMasks:

@@ -66,7 +66,6 @@ __all__ = [
     "lengths_for",
     "path_distances",
     "read_kitti",
-    "read_tum_file",
     "relative_error",
     "score_files",
     "segment_errors",
@@ -94,12 +93,6 @@ def read_kitti(path: str | Path) -> np.ndarray:
     return T
 
 
-def read_tum_file(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """(t_us (N,), T (N, 4, 4)) of a TUM file; rows repeating the previous timestamp are dropped
-    with a warning (real ground-truth files have them: TUM fr2/desk)."""
-    return read_tum(path, repeated_times="drop")
-
-
 def score_files(
     ref: Path,
     est: Path,
@@ -120,8 +113,9 @@ def score_files(
         return evaluate(T_ref, T_est, step or 10, lengths)
     if fmt != "tum":
         raise ValueError(f"unknown format {fmt!r} (tum or kitti)")
-    t_ref, T_ref = read_tum_file(ref)
-    t_est, T_est = read_tum_file(est)
+    # real GT files repeat timestamps (TUM fr2/desk): drop those rows with a warning
+    t_ref, T_ref = read_tum(ref, repeated_times="drop")
+    t_est, T_est = read_tum(est, repeated_times="drop")
     t, T_ref, T_est = associate(t_ref, T_ref, t_est, T_est, round(max_diff_ms * 1000))
     if len(t) < 2:
         raise DataError(est, f"only {len(t)} poses within {max_diff_ms} ms of {ref}'s")

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from applications.cli import build_app_parser, mask_overrides, sequence_name
+from applications.cli import build_app_parser, resolve_run
 from evmoseg.cli import main_entry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "ground.yaml"
@@ -34,12 +34,9 @@ def main(args: argparse.Namespace) -> int:
     """Unpack the arguments, run the GroundPipeline and print what it found."""
     from applications.ground.config import GroundConfig
     from applications.ground.pipeline import GroundPipeline
-    from evmoseg.config import load_config, resolve_data_root
     from evmoseg.data import open_sequence
 
-    config = load_config(GroundConfig, args.config, [*args.overrides, *mask_overrides(args)])
-    root = resolve_data_root(args.data_root or config.data.root)
-    name = sequence_name(args, root)
+    config, root, name = resolve_run(args, GroundConfig)
     seq = open_sequence(root, name, config.data)
     result = GroundPipeline(seq, config, Path(args.out), progress=not args.no_progress).run()
     print(

@@ -32,14 +32,11 @@ from applications.ground.export import write_labels_npz, write_ply
 from applications.ground.labels import ScanLabels, label_scan
 from applications.ground.metrics import GroundEvaluation, GtLidarLabels
 from applications.ground.sensor_height import sensor_height
-from applications.lidar_filter import (
-    covering_mask_index,
-    dynamic_points_timed,
-    project_to_camera,
-)
+from applications.lidar_filter import dynamic_points_timed, project_to_camera
 from applications.masks import (
     MaskSource,
     MotionMasks,
+    covering_mask_index,
     default_checkpoint,
     open_masks,
     resolve_source,

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from applications.cli import build_app_parser, mask_overrides, sequence_name
+from applications.cli import build_app_parser, resolve_run
 from evmoseg.cli import main_entry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "keypoints.yaml"
@@ -33,12 +33,9 @@ def main(args: argparse.Namespace) -> int:
     """Unpack the arguments, run the KeypointPipeline and print what it found."""
     from applications.keypoints.config import KeypointsConfig
     from applications.keypoints.pipeline import KeypointPipeline
-    from evmoseg.config import load_config, resolve_data_root
     from evmoseg.data import open_sequence
 
-    config = load_config(KeypointsConfig, args.config, [*args.overrides, *mask_overrides(args)])
-    root = resolve_data_root(args.data_root or config.data.root)
-    name = sequence_name(args, root)
+    config, root, name = resolve_run(args, KeypointsConfig)
     seq = open_sequence(root, name, config.data)
     result = KeypointPipeline(seq, config, Path(args.out), progress=not args.no_progress).run()
     print(

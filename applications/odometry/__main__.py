@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from applications.cli import build_app_parser, mask_overrides, sequence_name
+from applications.cli import build_app_parser, resolve_run
 from evmoseg.cli import main_entry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "odometry.yaml"
@@ -47,19 +47,16 @@ def main(args: argparse.Namespace) -> int:
     from applications.odometry.config import OdometryConfig
     from applications.odometry.inputs import missing_inputs, sequence_dir
     from applications.odometry.pipeline import OdometryPipeline
-    from evmoseg.config import load_config, resolve_data_root
     from evmoseg.data import open_sequence
     from evmoseg.errors import DataError
 
-    flags = [*mask_overrides(args)]
+    flags = []
     if args.results is not None:
         flags.append(f"events.results={args.results}")
     if args.mode is not None:
         flags.append(f"graph.mode={args.mode}")
-    config = load_config(OdometryConfig, args.config, [*args.overrides, *flags])
-    root = resolve_data_root(args.data_root or config.data.root)
+    config, root, name = resolve_run(args, OdometryConfig, tuple(flags))
     out = Path(args.out)
-    name = sequence_name(args, root)
     seq_dir = sequence_dir(root, name)
     missing = missing_inputs(seq_dir, config, out)
     if missing:

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from evmoseg.cli import main_entry
+from evmoseg.data.ground_truth import ground_truth
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_path
 
@@ -57,8 +58,9 @@ def _sensor(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(img, size, interpolation=cv2.INTER_NEAREST)
 
 
-def window_tiles(seq, segmenter, k: int, windows: list[tuple[int, int]]) -> list[np.ndarray]:
-    """The five tiles of window k, the memory rebuilt from the windows just before it."""
+def window_tiles(seq, gt, segmenter, k: int, windows: list[tuple[int, int]]) -> list[np.ndarray]:
+    """The five tiles of window k, the memory rebuilt from the windows just before it; the GT
+    mask is the one nearest to the window end within half a window (none: empty)."""
     segmenter.reset()
     for t0, t1 in windows[max(0, k - segmenter.cfg.tam_memory) : k]:
         segmenter.step(seq.events(t0, t1), t0, t1)
@@ -70,16 +72,14 @@ def window_tiles(seq, segmenter, k: int, windows: list[tuple[int, int]]) -> list
         event_image(res.seg_input[0] if segmenter.cfg.use_mc else res.stack.sum(axis=0)), size
     )
     flow = flow_image(res.flow) if res.flow is not None else np.full_like(events, 128)
-    gt = np.zeros(size[::-1], bool)
-    if seq.masks is not None:
-        i = int(np.argmin(np.abs(seq.masks.timestamps_us - t1)))
-        gt = seq.masks.read(i).moving
+    mask = gt.mask(t1, (t1 - t0) // 2)
+    gt_moving = mask.moving if mask is not None else np.zeros(size[::-1], bool)
     return [
         events,
         compensated,
         flow,
         mask_overlay(events, res.mask_prob >= 0.5),
-        mask_overlay(events, gt, (40, 40, 200)),
+        mask_overlay(events, gt_moving, (40, 40, 200)),
     ]
 
 
@@ -88,13 +88,14 @@ def write_strip(seq, checkpoint: Path, out_png: Path, n: int = 4, window_ms: int
     from evmoseg.data.windows import window_bounds
     from evmoseg.pipeline import MotionSegmenter
 
-    segmenter = MotionSegmenter.from_checkpoint(checkpoint, seq.calibration.K_rect0, seq.resolution)
+    gt = ground_truth(seq)
+    segmenter = MotionSegmenter.from_checkpoint(checkpoint, gt.K, seq.resolution)
     windows = list(window_bounds(seq.start_us, seq.end_us, window_ms))
     first = segmenter.cfg.tam_memory
     if len(windows) <= first:
         raise DataError(seq.path, f"{len(windows)} windows: too short for a strip")
     picks = np.linspace(first, len(windows) - 1, n).round().astype(int)
-    rows = [np.hstack(window_tiles(seq, segmenter, int(k), windows)) for k in picks]
+    rows = [np.hstack(window_tiles(seq, gt, segmenter, int(k), windows)) for k in picks]
     width = seq.resolution[0]
     header = np.full((28, width * len(COLUMNS), 3), 255, np.uint8)
     for c, name in enumerate(COLUMNS):

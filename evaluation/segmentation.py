@@ -18,7 +18,8 @@ import cv2
 import numpy as np
 
 from evmoseg.cli import main_entry
-from evmoseg.data.timestamps import nearest_index, read_timestamps_us
+from evmoseg.data.ground_truth import ground_truth
+from evmoseg.data.timestamps import read_timestamps_us
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open
 from evmoseg.metrics import IoUAccumulator, mask_iou, piou_sample, warp_mask
@@ -42,46 +43,52 @@ def read_pred(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return m >= 128
 
 
+def window_length_us(seg_dir: Path) -> int:
+    """The window length the results were segmented with (their config.yaml; else 100 ms)."""
+    from evmoseg.config import load_config
+    from evmoseg.segment import SegmentConfig
+
+    path = seg_dir / "config.yaml"
+    return 1000 * (load_config(SegmentConfig, path).slicer.window_ms if path.is_file() else 100)
+
+
 def score_sequence(seq, seg_dir: Path, window_us: int = 100_000, tolerance_us: int = 5000) -> dict:
     """All segmentation metrics of one sequence (see the module docstring)."""
-    masks = seq.masks
-    if masks is None:
+    gt = ground_truth(seq)
+    if gt.mask_times_us is None:
         raise DataError(seq.path, "sequence has no GT masks to score against")
     times, files = load_results(seg_dir)
     w, h = seq.resolution
     acc = IoUAccumulator()
     pious, pred_tc, gt_tc = [], [], []
     prev = None
-    flow = seq.flow_forward
     for t1, path in zip(times, files, strict=True):
-        i1 = nearest_index(masks.timestamps_us, int(t1), tolerance_us)
-        if i1 is None:
+        t1 = int(t1)
+        gt1 = gt.mask(t1, tolerance_us)
+        if gt1 is None:
             prev = None
             continue
-        gt1 = masks.read(i1)
         pred = read_pred(path, (h, w))
         acc.add(pred, gt1.moving, ~gt1.ignore)
-        t0 = int(t1) - window_us
-        i0 = nearest_index(masks.timestamps_us, t0, tolerance_us)
-        if i0 is not None and t0 >= seq.start_us:
-            ev = seq.events(t0, int(t1))
+        t0 = t1 - window_us
+        gt0 = gt.mask(t0, tolerance_us)
+        if gt0 is not None and t0 >= seq.start_us:
+            ev = seq.events(t0, t1)
             px = np.zeros((h, w), bool)
             px[np.round(ev["y"]).astype(int), np.round(ev["x"]).astype(int)] = True
-            value = piou_sample(pred, masks.read(i0).moving, gt1.moving, px)
+            value = piou_sample(pred, gt0.moving, gt1.moving, px)
             if value is not None:
                 pious.append(value)
-        if prev is not None and flow is not None:
-            j = nearest_index(flow.timestamps_us[:, 0], prev[0], tolerance_us)
-            if j is not None and abs(int(flow.timestamps_us[j, 1]) - int(t1)) <= tolerance_us:
-                f, valid = flow.read(j)
-                # each consistency counts the pairs where its two masks are not both empty
-                a = mask_iou(warp_mask(prev[1], f, valid), pred)
-                b = mask_iou(warp_mask(prev[2], f, valid), gt1.moving)
-                if a is not None:
-                    pred_tc.append(a)
-                if b is not None:
-                    gt_tc.append(b)
-        prev = (int(t1), pred, gt1.moving)
+        flow = gt.flow(prev[0], t1, tolerance_us) if prev is not None else None
+        if flow is not None:
+            # each consistency counts the pairs where its two masks are not both empty
+            a = mask_iou(warp_mask(prev[1], *flow), pred)
+            b = mask_iou(warp_mask(prev[2], *flow), gt1.moving)
+            if a is not None:
+                pred_tc.append(a)
+            if b is not None:
+                gt_tc.append(b)
+        prev = (t1, pred, gt1.moving)
     result = acc.summary()
     result.update(
         {
@@ -117,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
 
     seq = open_sequence(resolve_data_root(args.data_root), args.seq)
     seg_dir = Path(args.results) / args.seq / "segmentation"
-    result = score_sequence(seq, seg_dir)
+    result = score_sequence(seq, seg_dir, window_length_us(seg_dir))
     with atomic_open(seg_dir / "metrics.json") as f:
         json.dump(result, f, indent=2)
     print(json.dumps({k: v for k, v in result.items() if k != "protocol"}, indent=2))

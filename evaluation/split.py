@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from evaluation.motion import score_motion
-from evaluation.segmentation import score_sequence
+from evaluation.segmentation import score_sequence, window_length_us
 from evmoseg.checkpoint import load_checkpoint
 from evmoseg.cli import main_entry
 from evmoseg.errors import DataError
@@ -55,7 +55,7 @@ def score_split(
     for name in names:
         seq = open_sequence(data_root, name)
         seg_dir = segment_sequence(seq, checkpoint, out, cfg, progress)
-        seg = score_sequence(seq, seg_dir)
+        seg = score_sequence(seq, seg_dir, window_length_us(seg_dir))
         motion = score_motion(seq, seg_dir)
         per_seq[name] = {**seg, "motion": motion}
         totals += [seg["intersection"], seg["union"], seg["intersection_bg"], seg["union_bg"]]

@@ -3,9 +3,10 @@ window out, with the temporal-attention memory kept across windows.
 
 `predict_window` is the one forward pass of the method, shared by training and inference:
 depth D and pose P_e from the stack S, ego-motion compensation S_mc (the paper's Eq. 2, bins
-summed), optical flow F_e, and the segmentation net on [S_mc, F_e] with the previous windows'
-bottleneck features as memory. Oracle inputs (GT depth + pose, GT flow) replace the predictions
-for upper-bound studies.
+summed; a model with `ego_motion: homography` warps by its corner homography instead, the
+paper's EV-IMO variant), optical flow F_e, and the segmentation net on [S_mc, F_e] with the
+previous windows' bottleneck features as memory. Oracle inputs (GT depth + pose, GT flow)
+replace the predictions for upper-bound studies.
 """
 
 from __future__ import annotations
@@ -24,7 +25,13 @@ from evmoseg.checkpoint import load_checkpoint, load_state
 from evmoseg.errors import EvmosegError
 from evmoseg.events.array import Events, rescale
 from evmoseg.events.frame_stack import event_frame_stack
-from evmoseg.geometry import ego_motion_compensate, exp_se3, log_se3, scale_intrinsics
+from evmoseg.geometry import (
+    ego_motion_compensate,
+    exp_se3,
+    homography_compensate,
+    log_se3,
+    scale_intrinsics,
+)
 from evmoseg.models import ModelConfig, build_networks, push_memory
 
 log = logging.getLogger(__name__)
@@ -44,7 +51,8 @@ class Oracle:
 class WindowPrediction:
     """Outputs of one forward pass (B = batch): depth (B,1,H,W) m, xi (B,6) log of T_t0_t1
     (rotation first), flow (B,2,H,W) px, seg_input (B,C,H,W), logits (B,1,H,W), hidden (memory
-    entry of this step). depth / xi / flow are None where the configuration has no such net."""
+    entry of this step), offsets (B,4,2) px corner displacements of a homography model.
+    depth / xi / flow / offsets are None where the configuration has no such net."""
 
     depth: Tensor | None
     xi: Tensor | None
@@ -52,6 +60,7 @@ class WindowPrediction:
     seg_input: Tensor
     logits: Tensor
     hidden: Tensor
+    offsets: Tensor | None = None
 
 
 def predict_window(
@@ -68,9 +77,14 @@ def predict_window(
         out = nets["joint"](stack)
         seg = out.segmentation
         return WindowPrediction(out.depth.depth, out.pose.xi, None, stack, seg.logits, seg.hidden)
-    depth = xi = flow = None
+    depth = xi = flow = offsets = None
     parts = []
-    if cfg.use_mc:
+    gt_motion = oracle.depth is not None and oracle.T_t0_t1 is not None
+    if cfg.use_mc and cfg.ego_motion == "homography" and not gt_motion:
+        offsets = nets["homography"](stack).offsets
+        bins, _ = homography_compensate(stack, offsets, *stack.shape[-2:])
+        parts.append(bins.sum(dim=1, keepdim=True))
+    elif cfg.use_mc:
         depth = oracle.depth if oracle.depth is not None else nets["depth"](stack).depth
         xi = log_se3(oracle.T_t0_t1) if oracle.T_t0_t1 is not None else nets["pose"](stack).xi
         bins, _ = ego_motion_compensate(stack, depth, xi, K)
@@ -82,7 +96,7 @@ def predict_window(
         parts.append(flow)
     seg_input = torch.cat(parts, dim=1)
     seg = nets["segmentation"](seg_input, memory)
-    return WindowPrediction(depth, xi, flow, seg_input, seg.logits, seg.hidden)
+    return WindowPrediction(depth, xi, flow, seg_input, seg.logits, seg.hidden, offsets)
 
 
 @dataclass

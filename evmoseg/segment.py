@@ -41,6 +41,7 @@ class SegmentConfig(Config):
     save_depth_flow: bool = False
     oracle_motion: bool = False  # GT depth + pose for the motion compensation (upper bound)
     oracle_flow: bool = False  # GT flow instead of the flow net
+    oracle_tolerance_us: int = 5000  # how far the GT may be from the window's ends
     device: str = "cpu"
 
 
@@ -54,7 +55,8 @@ def _chain(rows: list[tuple[int, int, np.ndarray]], start_us: int) -> tuple[np.n
     return np.array(t, np.int64), np.stack(T)
 
 
-def _oracle(seq, t0: int, t1: int, segmenter, cfg: SegmentConfig):
+def _oracle(seq, gt, t0: int, t1: int, segmenter, cfg: SegmentConfig):
+    """GT depth + motion and / or GT flow of the window, at the model resolution."""
     import torch
 
     from evmoseg.pipeline import Oracle
@@ -62,45 +64,44 @@ def _oracle(seq, t0: int, t1: int, segmenter, cfg: SegmentConfig):
     if not (cfg.oracle_motion or cfg.oracle_flow):
         return None
     w, h = segmenter.model_resolution
+    tol = cfg.oracle_tolerance_us
     oracle = Oracle()
     if cfg.oracle_motion:
-        poses, disp = seq.gt_poses, seq.disparity
-        if poses is None or disp is None:
-            raise DataError(seq.path, "oracle_motion needs gt/poses.txt and disparity GT")
-        t, T = poses
-        oracle.T_t0_t1 = torch.from_numpy(
-            np.linalg.inv(T[np.searchsorted(t, t0)]) @ T[np.searchsorted(t, t1)]
-        ).float()[None]
-        i = int(np.argmin(np.abs(disp.timestamps_us - t1)))
-        d, valid = disp.read(i)
-        depth = np.where(valid, seq.calibration.disparity_to_depth(d), 0.0)
+        T, depth = gt.motion(t0, t1, tol), gt.depth(t1, tol)
+        if T is None or depth is None:
+            raise DataError(
+                seq.path, f"oracle_motion: no GT pose or depth for the window ending {t1} us"
+            )
+        oracle.T_t0_t1 = torch.from_numpy(T).float()[None]
         depth = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
         depth[depth <= 0] = 100.0  # unknown depth: far away
         oracle.depth = torch.from_numpy(depth).float()[None, None]
     if cfg.oracle_flow:
-        gt = seq.flow_backward
-        if gt is None:
-            raise DataError(seq.path, "oracle_flow needs backward flow GT (t1 -> t0)")
-        i = int(np.argmin(np.abs(gt.timestamps_us[:, 0] - t1)))
-        f, valid = gt.read(i)
-        f = np.where(valid[..., None], f, 0.0)
-        f = cv2.resize(f, (w, h), interpolation=cv2.INTER_NEAREST)
-        f = f * np.array([segmenter.sx, segmenter.sy])
+        flow = gt.flow(t1, t0, tol)
+        if flow is None:
+            raise DataError(seq.path, f"oracle_flow: no GT flow from {t1} to {t0} us (t1 -> t0)")
+        f = cv2.resize(flow[0], (w, h), interpolation=cv2.INTER_NEAREST)
+        f = f * np.array([segmenter.sx, segmenter.sy], np.float32)
         oracle.flow = torch.from_numpy(f.transpose(2, 0, 1).copy()).float()[None]
     return oracle
 
 
-def segment_sequence(seq, checkpoint: Path, out: Path, cfg: SegmentConfig, progress=True) -> Path:
-    """Run the pipeline over every window of `seq`; returns the segmentation folder."""
+def segment_sequence(
+    seq, checkpoint: Path, out: Path, cfg: SegmentConfig, progress=True, name: str | None = None
+) -> Path:
+    """Run the pipeline over every window of `seq` into OUT/<name>/segmentation (name: the one
+    the sequence was opened by, e.g. `box/eval/seq_00`; default seq.name); returns that folder."""
     from evmoseg.config import save_config
+    from evmoseg.data.ground_truth import ground_truth
     from evmoseg.pipeline import MotionSegmenter
 
-    seg_dir = out / seq.name / "segmentation"
+    seg_dir = out / (name or seq.name) / "segmentation"
     (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
     save_config(cfg, seg_dir / "config.yaml")
     (seg_dir / "done.json").unlink(missing_ok=True)
+    gt = ground_truth(seq)
     segmenter = MotionSegmenter.from_checkpoint(
-        checkpoint, seq.calibration.K_rect0, seq.resolution, cfg.device, cfg.tam_memory
+        checkpoint, gt.K, seq.resolution, cfg.device, cfg.tam_memory
     )
     windows = list(
         window_bounds(seq.start_us, seq.end_us, cfg.slicer.window_ms, cfg.slicer.stride_ms)
@@ -113,7 +114,7 @@ def segment_sequence(seq, checkpoint: Path, out: Path, cfg: SegmentConfig, progr
         log.info("%s: resuming after %d of %d windows", seg_dir, done, len(windows))
     # the memory of the first new window comes from the windows just before it
     for t0, t1 in windows[max(0, done - segmenter.cfg.tam_memory) : done]:
-        segmenter.step(seq.events(t0, t1), t0, t1, _oracle(seq, t0, t1, segmenter, cfg))
+        segmenter.step(seq.events(t0, t1), t0, t1, _oracle(seq, gt, t0, t1, segmenter, cfg))
     with open(seg_dir / "windows.csv", "a", newline="") as f:
         writer = csv.writer(f)
         for k, (t0, t1) in enumerate(
@@ -126,7 +127,9 @@ def segment_sequence(seq, checkpoint: Path, out: Path, cfg: SegmentConfig, progr
             ),
             start=done,
         ):
-            res = segmenter.step(seq.events(t0, t1), t0, t1, _oracle(seq, t0, t1, segmenter, cfg))
+            res = segmenter.step(
+                seq.events(t0, t1), t0, t1, _oracle(seq, gt, t0, t1, segmenter, cfg)
+            )
             mask = np.where(res.mask_prob >= 0.5, 255, 0).astype(np.uint8)
             with atomic_path(seg_dir / "masks" / f"{k:06d}.png") as tmp:
                 cv2.imwrite(str(tmp), mask)
@@ -190,7 +193,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = load_config(SegmentConfig, args.config, args.overrides)
     seq = open_sequence(resolve_data_root(args.data_root), args.seq)
     seg_dir = segment_sequence(
-        seq, Path(args.checkpoint), Path(args.out), cfg, not args.no_progress
+        seq, Path(args.checkpoint), Path(args.out), cfg, not args.no_progress, args.seq
     )
     print(f"wrote {seg_dir}")
     return 0

@@ -75,7 +75,7 @@ def test_shipped_train_configs_load():
     from evmoseg.train.config import TrainConfig
 
     files = sorted((CONFIG_DIR / "train").glob("*/*.yaml"))
-    assert len(files) == 6
+    assert len(files) == 9  # lite, paper, evimo: three stages each
     for path in files:
         cfg = load_config(TrainConfig, path)
         assert cfg.data.train and set(cfg.data.train).isdisjoint(cfg.data.val)

@@ -13,6 +13,7 @@ from evmoseg.data.sequence import (
     Sequence,
     SequenceFormat,
     open_sequence,
+    open_sequence_path,
     register_format,
     registered_formats,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "Sequence",
     "SequenceFormat",
     "open_sequence",
+    "open_sequence_path",
     "register_format",
     "registered_formats",
 ]

@@ -78,6 +78,23 @@ def candidate_paths(data_root: Path, name: str) -> list[Path]:
     return paths + [data_root / f"{name}.npz"] + [data_root / s / f"{name}.npz" for s in SPLITS]
 
 
+def detect_format(path: Path) -> SequenceFormat | None:
+    """The registered format that recognises `path` (a folder or file), None if none does."""
+    return next((fmt for fmt in _REGISTRY.values() if fmt.detect(path)), None)
+
+
+def open_sequence_path(path: str | Path, config: DataConfig | None = None) -> Sequence:
+    """Open the sequence at `path` (a folder or file of any registered format)."""
+    from evmoseg.data.config import DataConfig
+
+    path = Path(path)
+    fmt = detect_format(path) if path.exists() else None
+    if fmt is None:
+        why = "does not exist" if not path.exists() else "is not a sequence of any known format"
+        raise DataError(path, f"{why} ({', '.join(_REGISTRY)})")
+    return fmt.open(path, config or DataConfig())
+
+
 def open_sequence(data_root: str | Path, name: str, config: DataConfig | None = None) -> Sequence:
     """Open sequence `name` under `data_root`, finding its split (one of SPLITS) and format."""
     from evmoseg.data.config import DataConfig
@@ -88,9 +105,9 @@ def open_sequence(data_root: str | Path, name: str, config: DataConfig | None = 
         raise DataError(data_root, "data root does not exist (set --data-root or EVMOSEG_DATA)")
     found = [p for p in candidate_paths(data_root, name) if p.exists()]
     for path in found:
-        for fmt in _REGISTRY.values():
-            if fmt.detect(path):
-                return fmt.open(path, config)
+        fmt = detect_format(path)
+        if fmt is not None:
+            return fmt.open(path, config)
     if found:
         raise DataError(found[0], f"not a sequence of any known format ({', '.join(_REGISTRY)})")
     raise DataError(

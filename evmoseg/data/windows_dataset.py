@@ -1,6 +1,8 @@
 """Torch dataset of 100 ms event windows with everything the paper's losses need.
 
-One sample = one window [t0, t1) of one DSEC-layout sequence, at the model's input resolution:
+One sample = one window [t0, t1) of one sequence (any format `evmoseg.data` opens: DSEC layout,
+EV-IMO family), at the model's input resolution; the ground truth comes through
+`evmoseg.data.ground_truth` and is absent (has_* False, zeros) where the format has none:
   stack, stack_rev: (Nb, H, W) event frame stacks of the window and of its time reversal
   image_bwd, image_fwd: (1, H, W) gray frames in [0, 1] at t0 and t1 (in the event view)
   K: (3, 3) intrinsics of the sample (after resizing and augmentation)
@@ -11,6 +13,8 @@ One sample = one window [t0, t1) of one DSEC-layout sequence, at the model's inp
   prev_stacks: (history, Nb, H, W) stacks of the previous windows, oldest first (zeros before
   the recording starts, has_prev (history,) says which are real); baseline_m: stereo baseline
   has_*: bool flags for each optional ground truth, t0_us / t1_us, seq index.
+Windows start at the first event every stride (`anchor: start`), or end at every mask time
+(`anchor: masks`, e.g. EV-IMO, whose GT frames come at their own rate).
 Events are binned directly at the target resolution (coordinates scaled), so no event is lost
 or smeared by resizing. Augmentation (scale, crop, horizontal flip) is drawn from a generator
 seeded by (seed, epoch, index): a sample is the same in every run, worker count and resume.
@@ -21,6 +25,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -28,10 +33,12 @@ import torch
 from torch.utils.data import Dataset
 
 from evmoseg.config import Config
-from evmoseg.data.dsec.sequence import DsecSequence
+from evmoseg.data.config import DataConfig
+from evmoseg.data.ground_truth import GroundTruth, ground_truth
 from evmoseg.data.masks import MaskConfig
-from evmoseg.data.timestamps import nearest_index
+from evmoseg.data.sequence import Sequence, open_sequence_path
 from evmoseg.data.windows import window_bounds
+from evmoseg.errors import DataError
 from evmoseg.events.array import Events, rescale
 from evmoseg.events.frame_stack import event_frame_stack
 from evmoseg.events.reversal import reverse_events
@@ -57,6 +64,7 @@ class WindowDataConfig(Config):
     num_bins: int = 10
     time_tolerance_us: int = 5000  # how far a frame / label may be from a window end
     history: int = 0  # previous windows whose stacks come with each sample (temporal memory)
+    anchor: Literal["start", "masks"] = "start"
     augment: AugmentConfig = AugmentConfig(enabled=False)
 
 
@@ -68,7 +76,7 @@ class _Window:
 
 
 class WindowDataset(Dataset):
-    """All full windows of `sequences` (DSEC-layout folders) as training/evaluation samples."""
+    """All full windows of `sequences` (folders or files of any registered format)."""
 
     def __init__(
         self,
@@ -83,16 +91,27 @@ class WindowDataset(Dataset):
         # the training loop switches augmentation off for the last epochs
         self.augment = config.augment.enabled
         self.paths = [Path(p) for p in sequences]
-        self._seqs: dict[int, DsecSequence] = {}
+        self._seqs: dict[int, tuple[Sequence, GroundTruth]] = {}
         self.windows: list[_Window] = []
-        for i, path in enumerate(self.paths):
-            seq = DsecSequence(path, masks=self.masks)
-            for t0, t1 in window_bounds(
-                seq.start_us, seq.end_us, config.window_ms, config.stride_ms
-            ):
+        for i in range(len(self.paths)):
+            seq, gt = self.sequence(i)
+            for t0, t1 in self._window_bounds(seq, gt):
                 self.windows.append(_Window(i, t0, t1))
+        self._seqs = {}  # reopened per process on first use: h5 handles must not cross a fork
         if not self.windows:
             raise ValueError(f"no full {config.window_ms} ms window in {len(self.paths)} sequences")
+
+    def _window_bounds(self, seq: Sequence, gt: GroundTruth) -> list[tuple[int, int]]:
+        cfg = self.config
+        if cfg.anchor == "start":
+            return list(window_bounds(seq.start_us, seq.end_us, cfg.window_ms, cfg.stride_ms))
+        if gt.mask_times_us is None:
+            raise DataError(seq.path, "windows anchored at the masks, but it has no masks")
+        span = cfg.window_ms * 1000
+        ends = gt.mask_times_us[
+            (gt.mask_times_us - span >= seq.start_us) & (gt.mask_times_us <= seq.end_us)
+        ]
+        return [(int(t1) - span, int(t1)) for t1 in ends]
 
     def set_epoch(self, epoch: int) -> None:
         """Augmentations depend on the epoch (set by the training loop before each epoch)."""
@@ -101,10 +120,11 @@ class WindowDataset(Dataset):
     def __len__(self) -> int:
         return len(self.windows)
 
-    def sequence(self, i: int) -> DsecSequence:
-        # opened per process on first use: h5 handles must not cross a fork
+    def sequence(self, i: int) -> tuple[Sequence, GroundTruth]:
+        """Sequence i and its ground truth, opened on first use in this process."""
         if i not in self._seqs:
-            self._seqs[i] = DsecSequence(self.paths[i], masks=self.masks)
+            seq = open_sequence_path(self.paths[i], DataConfig(masks=self.masks))
+            self._seqs[i] = (seq, ground_truth(seq))
         return self._seqs[i]
 
     def __getstate__(self) -> dict:
@@ -149,17 +169,17 @@ class WindowDataset(Dataset):
 
     def _flow(self, flow: np.ndarray, valid: np.ndarray, tf) -> tuple[np.ndarray, np.ndarray]:
         sx, sy, *_ = tf
-        f = self._image_like(flow.astype(np.float32), tf, cv2.INTER_NEAREST)
+        f = self._image_like(flow, tf, cv2.INTER_NEAREST)
         v = self._image_like(valid.astype(np.uint8), tf, cv2.INTER_NEAREST) > 0
         f = f * np.array([sx, sy], np.float32)
         if tf[4]:
             f[..., 0] *= -1
-        f[~v] = 0.0  # the PNG encoding stores -256 px for invalid pixels
+        f[~v] = 0.0
         return f, v
 
-    def _K(self, seq: DsecSequence, tf) -> np.ndarray:
+    def _K(self, K_sensor: np.ndarray, tf) -> np.ndarray:
         sx, sy, ox, oy, flip, w, _ = tf
-        K = seq.calibration.K_rect0.copy()
+        K = K_sensor.copy()
         K[0, 0], K[1, 1] = K[0, 0] * sx, K[1, 1] * sy
         K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5 - ox
         K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5 - oy
@@ -167,61 +187,16 @@ class WindowDataset(Dataset):
             K[0, 2] = (w - 1) - K[0, 2]
         return K
 
-    # --- ground truth lookups ------------------------------------------------------------------
-    def _gray(self, seq: DsecSequence, t_us: int, tf) -> np.ndarray | None:
-        images = seq.images
-        i = nearest_index(images.timestamps_us if images else None, t_us, self.tol)
-        if i is None:
-            return None
-        img = images.read(i, grayscale=True)
-        ev_w, ev_h = seq.resolution
-        if img.shape[:2] != (ev_h, ev_w):  # DSEC frames live in camRect1: warp into the event view
-            img = cv2.warpPerspective(img, seq.calibration.H_rect0_rect1(), (ev_w, ev_h))
-        return self._image_like(img.astype(np.float32) / 255.0, tf, cv2.INTER_LINEAR)
-
-    def _depth(self, seq: DsecSequence, t_us: int, tf) -> np.ndarray | None:
-        gt = seq.disparity
-        i = nearest_index(gt.timestamps_us if gt else None, t_us, self.tol)
-        if i is None:
-            return None
-        disp, valid = gt.read(i)
-        depth = np.where(valid, seq.calibration.disparity_to_depth(disp), 0.0).astype(np.float32)
-        return self._image_like(depth, tf, cv2.INTER_NEAREST)
-
-    def _flow_at(self, gt, t_us: int, tf):
-        i = nearest_index(gt.timestamps_us[:, 0] if gt else None, t_us, self.tol)
-        if i is None:
-            return None
-        return self._flow(*gt.read(i), tf)
-
-    def _mask(self, seq: DsecSequence, t_us: int, tf):
-        masks = seq.masks
-        i = nearest_index(masks.timestamps_us if masks else None, t_us, self.tol)
-        if i is None:
-            return None
-        m = masks.read(i)
-        moving = self._image_like(m.moving.astype(np.uint8), tf, cv2.INTER_NEAREST)
-        valid = self._image_like((~m.ignore).astype(np.uint8), tf, cv2.INTER_NEAREST)
-        return moving.astype(np.float32), valid > 0
-
-    def _pose(self, seq: DsecSequence, t0: int, t1: int, flip: bool) -> np.ndarray | None:
-        poses = seq.gt_poses
-        if poses is None:
-            return None
-        t, T = poses
-        if t0 < t[0] or t1 > t[-1]:
-            return None
-        T0, T1 = T[np.searchsorted(t, t0)], T[np.searchsorted(t, t1)]
-        T_t0_t1 = np.linalg.inv(T0) @ T1
-        if flip:  # a mirrored image is the view of a mirrored world: conjugate by diag(-1,1,1)
-            S = np.diag([-1.0, 1.0, 1.0, 1.0])
-            T_t0_t1 = S @ T_t0_t1 @ S
-        return T_t0_t1
+    @staticmethod
+    def _flip_motion(T_t0_t1: np.ndarray) -> np.ndarray:
+        """A mirrored image is the view of a mirrored world: conjugate by diag(-1, 1, 1)."""
+        S = np.diag([-1.0, 1.0, 1.0, 1.0])
+        return S @ T_t0_t1 @ S
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         win = self.windows[index]
-        seq = self.sequence(win.seq)
-        t0, t1 = win.t0_us, win.t1_us
+        seq, gt = self.sequence(win.seq)
+        t0, t1, tol = win.t0_us, win.t1_us, self.tol
         width, height = seq.resolution
         tf = self._sample_transform(index, width, height)
         w, h = tf[5], tf[6]
@@ -229,41 +204,49 @@ class WindowDataset(Dataset):
         sample: dict[str, torch.Tensor] = {
             "stack": torch.from_numpy(self._stack(ev, t0, t1, tf)),
             "stack_rev": torch.from_numpy(self._stack(reverse_events(ev, t0, t1), t0, t1, tf)),
-            "K": torch.from_numpy(self._K(seq, tf)).float(),
+            "K": torch.from_numpy(self._K(gt.K, tf)).float(),
             "t0_us": torch.tensor(t0),
             "t1_us": torch.tensor(t1),
             "seq": torch.tensor(win.seq),
         }
         zeros1 = np.zeros((1, h, w), np.float32)
         for name, t in (("image_bwd", t0), ("image_fwd", t1)):
-            img = self._gray(seq, t, tf)
+            img = gt.gray(t, tol)
+            img = None if img is None else self._image_like(img, tf, cv2.INTER_LINEAR)
             sample[f"has_{name}"] = torch.tensor(img is not None)
             sample[name] = torch.from_numpy(zeros1 if img is None else img[None])
         for name, t in (("depth_bwd", t0), ("depth_fwd", t1)):
-            d = self._depth(seq, t, tf)
+            d = gt.depth(t, tol)
+            d = None if d is None else self._image_like(d, tf, cv2.INTER_NEAREST)
             sample[f"has_{name}"] = torch.tensor(d is not None)
             sample[name] = torch.from_numpy(zeros1 if d is None else d[None])
-        for name, gt, t in (
-            ("flow_fwd", seq.flow_forward, t0),
-            ("flow_bwd", seq.flow_backward, t1),
-        ):
-            f = self._flow_at(gt, t, tf)
+        for name, ta, tb in (("flow_fwd", t0, t1), ("flow_bwd", t1, t0)):
+            f = gt.flow(ta, tb, tol)
+            f = None if f is None else self._flow(*f, tf)
             sample[f"has_{name}"] = torch.tensor(f is not None)
             flow = np.zeros((2, h, w), np.float32) if f is None else f[0].transpose(2, 0, 1)
             valid = np.zeros((1, h, w), bool) if f is None else f[1][None]
             sample[name] = torch.from_numpy(np.ascontiguousarray(flow))
             sample[f"{name}_valid"] = torch.from_numpy(valid)
         for name, t in (("mask_bwd", t0), ("mask_fwd", t1)):
-            m = self._mask(seq, t, tf)
+            m = gt.mask(t, tol)
             sample[f"has_{name}"] = torch.tensor(m is not None)
-            sample[name] = torch.from_numpy(zeros1 if m is None else m[0][None])
-            sample[f"{name}_valid"] = torch.from_numpy(
-                np.zeros((1, h, w), bool) if m is None else m[1][None]
+            moving = valid = None
+            if m is not None:
+                moving = self._image_like(m.moving.astype(np.uint8), tf, cv2.INTER_NEAREST)
+                valid = self._image_like((~m.ignore).astype(np.uint8), tf, cv2.INTER_NEAREST)
+            sample[name] = torch.from_numpy(
+                zeros1 if m is None else moving.astype(np.float32)[None]
             )
-        T = self._pose(seq, t0, t1, tf[4])
+            sample[f"{name}_valid"] = torch.from_numpy(
+                np.zeros((1, h, w), bool) if m is None else (valid > 0)[None]
+            )
+        T = gt.motion(t0, t1, tol)
+        if T is not None and tf[4]:
+            T = self._flip_motion(T)
         sample["has_pose"] = torch.tensor(T is not None)
         sample["T_t0_t1"] = torch.from_numpy(np.eye(4) if T is None else T).float()
-        sample["baseline_m"] = torch.tensor(seq.calibration.baseline_event_m, dtype=torch.float32)
+        sample["baseline_m"] = torch.tensor(gt.baseline_m, dtype=torch.float32)
         if self.config.history:
             span = t1 - t0
             prev, has_prev = [], []

@@ -37,6 +37,7 @@ from evmoseg.geometry.warp import (
     rigid_flow,
     sample,
     warp_by_flow,
+    warp_image_homography,
     warp_image_rigid,
 )
 
@@ -53,6 +54,7 @@ __all__ = [
     "hat",
     "homography_compensate",
     "homography_from_corners",
+    "warp_image_homography",
     "interpolate_pose",
     "inverse_se3",
     "inverse_xi",

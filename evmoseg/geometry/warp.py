@@ -225,6 +225,24 @@ def homography_compensate(
     return _sample_bins(stack, _apply_homography(H_bin, H, W))
 
 
+def warp_image_homography(image: Tensor, H_mat: Tensor) -> tuple[Tensor, Tensor]:
+    """Backward warp by a homography: output(p) = image(H p).
+
+    Args:
+        image: (B, C, H, W) source image.
+        H_mat: (B, 3, 3) homography mapping TARGET pixels to SOURCE pixels
+            (`homography_from_corners`).
+
+    Returns:
+        (sampled (B, C, H, W), valid (B, 1, H, W) bool: inside the source and z > 0), as `sample`.
+    """
+    _, _, H, W = image.shape
+    coords, z = _dehomogenise(_apply_homography(H_mat.to(image.dtype), H, W))
+    sampled, inside = sample(image, coords)
+    in_front = z > Z_EPS
+    return sampled * in_front, inside & in_front
+
+
 def _dehomogenise(q: Tensor) -> tuple[Tensor, Tensor]:
     """(N, 2, H, W) pixel coordinates and (N, 1, H, W) z of homogeneous pixels q: (N, 3, H, W)."""
     z = q[:, 2:]

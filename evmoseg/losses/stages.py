@@ -1,4 +1,5 @@
-"""Stage losses of the paper: motion compensation (L_MC), optical flow (L_OF), segmentation (L_bce).
+"""Stage losses of the paper: motion compensation (L_MC; its homography variant for EV-IMO),
+optical flow (L_OF), segmentation (L_bce).
 
 Each is a pure function returning `(total, terms)`, terms being detached scalar tensors for
 logging. All weights lambda default to 1 (the paper's choice, made possible by expressing every
@@ -22,7 +23,15 @@ from torch import Tensor
 
 from evmoseg.geometry.camera import Z_EPS, backproject, project, transform_points
 from evmoseg.geometry.se3 import exp_se3, inverse_se3, inverse_xi
-from evmoseg.geometry.warp import ego_motion_compensate, rigid_flow, sample, warp_by_flow
+from evmoseg.geometry.warp import (
+    ego_motion_compensate,
+    homography_compensate,
+    homography_from_corners,
+    rigid_flow,
+    sample,
+    warp_by_flow,
+    warp_image_homography,
+)
 from evmoseg.losses.bce import weighted_bce
 from evmoseg.losses.contrast import contrast_loss
 from evmoseg.losses.cycle import flow_cycle_loss, forward_backward_occlusion
@@ -237,6 +246,68 @@ def motion_compensation_loss(
         **sup_terms,
         total=total.detach(),
     )
+    return total, terms
+
+
+def homography_compensation_loss(
+    stack_fwd: Tensor,
+    stack_bwd: Tensor,
+    offsets_fwd: Tensor,
+    offsets_bwd: Tensor,
+    image_fwd: Tensor | None = None,
+    image_bwd: Tensor | None = None,
+    has_images: Tensor | None = None,
+    *,
+    lambda_img: float = 1.0,
+    lambda_cm: float = 1.0,
+    cm_eps: float = 1e-6,
+    generator: torch.Generator | None = None,
+) -> tuple[Tensor, dict[str, Tensor]]:
+    """L_MC of the homography variant (the paper's EV-IMO training): L_cm + L_img, weighted.
+
+    stack_fwd, stack_bwd: (B,Nb,H,W) S and S_rev; offsets_fwd: (B,4,2) px corner offsets of the
+    motion t1 -> t0 (the network on S), offsets_bwd: those of t0 -> t1 (the network on S_rev).
+    1. L_cm at t1 (S warped by offsets_fwd) and at t0 (S_rev by offsets_bwd), as in
+       `motion_compensation_loss`.
+    2. L_img where images exist (image_* (B,C,H,W) in [0, 1], has_images (B,) bool, None: all):
+       I_bwd warped to t1 by the homography of offsets_fwd against I_fwd, and I_fwd to t0 by that
+       of offsets_bwd against I_bwd; V = in view (eroded) & not stationary (auto-mask).
+    L_sm and L_sup act on depth, which this variant does not predict. Returns (total, terms).
+    """
+    _, _, H, W = stack_fwd.shape
+    cm = []
+    for stack, offsets in ((stack_fwd, offsets_fwd), (stack_bwd, offsets_bwd)):
+        bins, valid = homography_compensate(stack, offsets, H, W)
+        cm.append(
+            contrast_loss(
+                bins.sum(1, keepdim=True),
+                stack.sum(1, keepdim=True),
+                valid.all(1, keepdim=True),
+                cm_eps,
+            )
+        )
+    l_cm = cm[0] + cm[1]
+    l_img = stack_fwd.new_zeros(())
+    if image_fwd is not None and image_bwd is not None:
+        selected = torch.ones(len(stack_fwd), dtype=torch.bool, device=stack_fwd.device)
+        if has_images is not None:
+            selected = has_images.bool()
+        for target, source, offsets in (
+            (image_fwd, image_bwd, offsets_fwd),
+            (image_bwd, image_fwd, offsets_bwd),
+        ):
+            warped, in_view = warp_image_homography(source, homography_from_corners(offsets, H, W))
+            error = photometric_error(target, warped)
+            valid = erode_mask(in_view) & automask(target, source, error, generator=generator)
+            l_img = l_img + masked_mean(error, valid & selected.view(-1, 1, 1, 1))
+    total = lambda_cm * l_cm + lambda_img * l_img
+    terms = {
+        "cm": l_cm.detach(),
+        "cm_fwd": cm[0].detach(),
+        "cm_bwd": cm[1].detach(),
+        "img": l_img.detach(),
+        "total": total.detach(),
+    }
     return total, terms
 
 

@@ -6,9 +6,11 @@ from evmoseg.models.config import ModelConfig, lite_config, paper_config
 from evmoseg.models.depth import DepthNet, disparity_to_depth
 from evmoseg.models.factory import build_networks, count_parameters
 from evmoseg.models.flow import FlowNet
+from evmoseg.models.homography import HomographyNet
 from evmoseg.models.outputs import (
     DepthOutput,
     FlowOutput,
+    HomographyOutput,
     JointOutput,
     PoseOutput,
     SegmentationOutput,
@@ -25,6 +27,8 @@ __all__ = [
     "EVIMONet",
     "FlowNet",
     "FlowOutput",
+    "HomographyNet",
+    "HomographyOutput",
     "JointOutput",
     "ModelConfig",
     "PoseHead",

@@ -28,6 +28,10 @@ class ModelConfig(Config):
     pose_scale: factor on the raw pose output, so that training starts near identity;
     pose_translation_scale: the factor on its translation instead (None: pose_scale).
     flow_scale: pixels per unit of the (linear) flow head output.
+    ego_motion: how the motion compensation models the camera motion: "depth_pose" (depth and
+    6DoF pose networks, the paper's Eq. 2) or "homography" (one network regressing the four
+    corner displacements: the paper's EV-IMO variant, for data without background depth);
+    homography_scale: pixels per unit of its output.
     tam, tam_heads, tam_memory: temporal attention at the segmentation bottleneck, its heads and
     the number of previous steps the caller keeps as memory at inference.
     use_mc, use_flow: segmentation input is the motion-compensated stack (else the raw one), and
@@ -43,6 +47,8 @@ class ModelConfig(Config):
     pose_scale: float = Field(0.01, gt=0)
     pose_translation_scale: float | None = Field(None, gt=0)
     flow_scale: float = Field(20.0, gt=0)
+    ego_motion: Literal["depth_pose", "homography"] = "depth_pose"
+    homography_scale: float = Field(10.0, gt=0)
     tam: bool = True
     tam_heads: int = Field(4, ge=1)
     tam_memory: int = Field(1, ge=1)

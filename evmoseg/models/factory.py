@@ -10,6 +10,7 @@ from evmoseg.models.baselines import ECNNet, EVIMONet
 from evmoseg.models.config import ModelConfig
 from evmoseg.models.depth import DepthNet
 from evmoseg.models.flow import FlowNet
+from evmoseg.models.homography import HomographyNet
 from evmoseg.models.pose import PoseNet
 from evmoseg.models.segmentation import SegmentationNet, segmentation_in_channels
 
@@ -17,8 +18,9 @@ from evmoseg.models.segmentation import SegmentationNet, segmentation_in_channel
 def build_networks(cfg: ModelConfig) -> dict[str, nn.Module]:
     """The networks of `cfg`, by role.
 
-    architecture "ours": "segmentation" always, "depth" and "pose" when cfg.use_mc, "flow" when
-    cfg.use_flow (the ablation builds only what its segmentation input needs).
+    architecture "ours": "segmentation" always, "depth" and "pose" when cfg.use_mc ("homography"
+    instead with cfg.ego_motion "homography"), "flow" when cfg.use_flow (the ablation builds
+    only what its segmentation input needs).
     architecture "evimo" / "evimo_ecn": one entry "joint" (EVIMONet / ECNNet) that predicts
     depth, pose and mask together from the raw stack.
     """
@@ -27,7 +29,9 @@ def build_networks(cfg: ModelConfig) -> dict[str, nn.Module]:
     if cfg.architecture == "evimo_ecn":
         return {"joint": ECNNet(cfg)}
     nets: dict[str, nn.Module] = {}
-    if cfg.use_mc:
+    if cfg.use_mc and cfg.ego_motion == "homography":
+        nets["homography"] = HomographyNet(cfg)
+    elif cfg.use_mc:
         nets["depth"] = DepthNet(cfg)
         nets["pose"] = PoseNet(cfg)
     if cfg.use_flow:

@@ -28,6 +28,14 @@ class PoseOutput:
 
 
 @dataclass(frozen=True)
+class HomographyOutput:
+    """offsets: (B, 4, 2) pixel displacements (du, dv) of the image corners top-left, top-right,
+    bottom-right, bottom-left over the window, t1 -> t0 (`geometry.homography_from_corners`)."""
+
+    offsets: Tensor
+
+
+@dataclass(frozen=True)
 class FlowOutput:
     """flow: (B, 2, H, W) optical flow in pixels, channel 0 = x (columns), 1 = y (rows)."""
 

@@ -1,6 +1,7 @@
 """Training configuration: one root config per run; the three stages are just configs.
 
-Stages (the paper trains them in order): `motion_compensation` (depth + pose nets, L_MC),
+Stages (the paper trains them in order): `motion_compensation` (depth + pose nets, or the
+homography net of the EV-IMO variant, L_MC),
 `optical_flow` (flow net, L_OF), `segmentation` (segmentation net with the others frozen and
 loaded from the earlier stages' checkpoints, L_bce).
 """
@@ -18,7 +19,7 @@ from evmoseg.models import ModelConfig
 
 Stage = Literal["motion_compensation", "optical_flow", "segmentation"]
 TRAINED_NETS: dict[str, tuple[str, ...]] = {
-    "motion_compensation": ("depth", "pose"),
+    "motion_compensation": ("depth", "pose", "homography"),
     "optical_flow": ("flow",),
     "segmentation": ("segmentation", "joint"),
 }

@@ -32,7 +32,7 @@ from evmoseg.checkpoint import (
     set_rng_state,
 )
 from evmoseg.config import resolve_data_root, save_config
-from evmoseg.data.sequence import candidate_paths
+from evmoseg.data.sequence import candidate_paths, detect_format
 from evmoseg.data.windows_dataset import WindowDataset
 from evmoseg.errors import ConfigError, DataError, EvmosegError
 from evmoseg.metrics import IoUAccumulator
@@ -97,10 +97,16 @@ def _device(cfg: TrainConfig, local_rank: int) -> torch.device:
 
 
 def resolve_sequences(root: Path, names: list[str]) -> list[Path]:
-    """Sequence folders by name under root (any split), failing with the missing names."""
+    """Sequence folders (or EV-IMO npz files) by name under root (any split), failing with the
+    missing names. A name with glob characters (`box/train/*`) stands for every sequence of a
+    known format that it matches, in sorted order."""
     paths, missing = [], []
     for name in names:
-        found = [p for p in candidate_paths(root, name) if p.is_dir()]
+        if any(c in name for c in "*?["):
+            found = [p for p in sorted(root.glob(name)) if detect_format(p) is not None]
+            (paths.extend(found) if found else missing.append(name))
+            continue
+        found = [p for p in candidate_paths(root, name) if p.exists()]
         (paths.append(found[0]) if found else missing.append(name))
     if missing:
         raise DataError(root, f"sequences not found: {', '.join(missing)}")
@@ -157,6 +163,7 @@ OUTPUT_SCALES = (
     "pose_scale",
     "pose_translation_scale",
     "flow_scale",
+    "homography_scale",
 )
 
 

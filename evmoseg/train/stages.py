@@ -15,6 +15,7 @@ from torch import Tensor, nn
 
 from evmoseg.losses.stages import (
     MotionCompensationInputs,
+    homography_compensation_loss,
     motion_compensation_loss,
     optical_flow_loss,
     segmentation_loss,
@@ -32,8 +33,21 @@ def _per_sample(mask: Tensor, has: Tensor) -> Tensor:
 def motion_compensation_step(
     nets: Mapping[str, nn.Module], batch: dict[str, Tensor], loss: LossConfig
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """L_MC on depth (from S and S_rev) and pose (from S)."""
+    """L_MC on depth (from S and S_rev) and pose (from S); for a homography model, on its corner
+    offsets from S (t1 -> t0) and from S_rev (t0 -> t1)."""
     S, S_rev = batch["stack"], batch["stack_rev"]
+    if "homography" in nets:
+        return homography_compensation_loss(
+            S,
+            S_rev,
+            nets["homography"](S).offsets,
+            nets["homography"](S_rev).offsets,
+            batch["image_fwd"],
+            batch["image_bwd"],
+            batch["has_image_fwd"] & batch["has_image_bwd"],
+            lambda_img=loss.img,
+            lambda_cm=loss.cm,
+        )
     depth_fwd = nets["depth"](S).depth
     depth_bwd = nets["depth"](S_rev).depth
     xi = nets["pose"](S).xi

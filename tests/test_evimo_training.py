@@ -29,8 +29,9 @@ def _pose(T: np.ndarray) -> dict:
     return {"pos": {"t": {"x": t[0], "y": t[1], "z": t[2]}, "q": {"w": w, "x": x, "y": y, "z": z}}}
 
 
-def write_evimo_npz(seq_dir: Path, path: Path) -> Path:
-    """An EV-IMO npz with the events, masks, depth and camera poses of a DSEC-layout sequence."""
+def write_evimo_npz(seq_dir: Path, path: Path, frames_too: bool = True) -> Path:
+    """An EV-IMO npz with the events, masks, depth, camera poses and (frames_too) the intensity
+    frames of a DSEC-layout sequence."""
     seq = DsecSequence(seq_dir)
     gt = ground_truth(seq)
     w, h = seq.resolution
@@ -41,13 +42,15 @@ def write_evimo_npz(seq_dir: Path, path: Path) -> Path:
     rows = np.stack([t_s, x, y, (ev["p"] > 0).astype(float)], axis=1)
     times = gt.mask_times_us
     t_pose, T_world_cam = seq.gt_poses
-    frames, depth, mask = [], [], []
+    frames, depth, mask, classical = [], [], [], []
     for k, t in enumerate(times):
         ids = seq.masks.read(k).instances
         mask.append((np.clip(ids, 0, 60) * 1000).astype(np.uint16))
         d = gt.depth(int(t), 60_000)
         d = np.zeros((h, w)) if d is None else np.where(d < 65.0, d, 0.0)  # uint16 mm
         depth.append(np.round(d * 1000).astype(np.uint16))
+        gray = np.round(255 * gt.gray(int(t), 60_000)).astype(np.uint8)
+        classical.append(np.repeat(gray[..., None], 3, axis=2))  # pydvs stores BGR frames
         i = int(np.argmin(np.abs(t_pose - t)))
         frames.append({"id": k, "ts": t / 1e6, "cam": _pose(T_world_cam[i])})
     k = np.arange(int((t_s[-1] - t_s[0]) / 0.01) + 1)
@@ -58,7 +61,7 @@ def write_evimo_npz(seq_dir: Path, path: Path) -> Path:
         discretization=0.01,
         K=seq.calibration.K_rect0,
         D=np.zeros(4),
-        classical=None,
+        classical=np.stack(classical) if frames_too else None,
         depth=np.stack(depth),
         mask=np.stack(mask),
         meta=np.array({"frames": frames, "meta": {"res_x": w, "res_y": h}}, dtype=object),
@@ -71,7 +74,8 @@ def evimo_root(tiny_data, tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("evimo")
     for split, name in (("train", "ta"), ("train", "tb"), ("val", "va")):
         (root / split).mkdir(exist_ok=True)
-        write_evimo_npz(tiny_data / split / name, root / split / f"{name}.npz")
+        # one file without frames: the photometric terms are skipped for its windows
+        write_evimo_npz(tiny_data / split / name, root / split / f"{name}.npz", name != "tb")
     return root
 
 
@@ -82,8 +86,9 @@ def test_ground_truth_of_evimo_files(evimo_root, tiny_data):
     dsec = ground_truth(DsecSequence(tiny_data / "train" / "ta"))
     t = int(gt.mask_times_us[3])
     assert np.array_equal(gt.mask(t, 0).moving, dsec.mask(t, 0).moving)
-    assert gt.mask(t + 3000, 2000) is None and gt.gray(t, 5000) is None
-    assert gt.flow(t - 100_000, t, 5000) is None
+    assert gt.mask(t + 3000, 2000) is None and gt.flow(t - 100_000, t, 5000) is None
+    np.testing.assert_allclose(gt.gray(t, 0), dsec.gray(t, 60_000), atol=0.5 / 255 + 1e-6)
+    assert ground_truth(open_sequence(evimo_root, "tb")).gray(t, 0) is None
     expected = dsec.depth(t, 60_000)
     expected[expected >= 65.0] = 0.0
     np.testing.assert_allclose(gt.depth(t, 0), expected, atol=6e-4)
@@ -100,7 +105,7 @@ def test_windows_anchored_at_the_gt_frames(evimo_root):
     assert ends == [int(t) for t in gt.mask_times_us if t - 50_000 >= seq.start_us]
     sample = ds[len(ds) // 2]
     assert sample["has_mask_fwd"] and sample["has_depth_fwd"] and sample["has_pose"]
-    assert not sample["has_image_fwd"] and not sample["has_flow_fwd"]
+    assert sample["has_image_fwd"] and not sample["has_flow_fwd"]
     assert sample["stack"].shape == (10, 48, 64) and sample["stack"].abs().sum() > 0
     assert float(sample["baseline_m"]) == 1.0
 

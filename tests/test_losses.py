@@ -423,6 +423,9 @@ def test_optical_flow_loss_prefers_the_true_flow():
     assert true_total < zero_total
     assert true_terms["img"] < 0.1 * zero_terms["img"]
     assert true_terms["cyc"] < 1e-10 and true_terms["reg"] == 0
+    # Samples without images (EV-IMO files without frames) drop out of L_img only.
+    _, no_images = optical_flow_loss(zero, zero, image_bwd, image_fwd, torch.tensor([False]))
+    assert no_images["img"] == 0 and no_images["cyc"] == zero_terms["cyc"]
     # Gradients reach both flows, and random flows stay finite.
     fwd = torch.randn(1, 2, H, W, generator=_generator(7)).requires_grad_(True)
     bwd = torch.randn(1, 2, H, W, generator=_generator(8)).requires_grad_(True)

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import cv2
 import numpy as np
 
 from evmoseg.data.sequence import SequenceFormat
@@ -356,6 +357,7 @@ class EvimoSequenceBase(ABC):
     discretization_s: float
     has_depth: bool
     has_mask: bool
+    has_frames: bool = False  # intensity frames of the event sensor itself, one per GT frame
     _resolution: tuple[int, int]
     _start_us: int
     _end_us: int
@@ -452,6 +454,13 @@ class EvimoSequenceBase(ABC):
         raw = self._raw_mask(self._gt_index(i, "mask", self.has_mask)).astype(np.uint32)
         return ((raw + MASK_ID_SCALE // 2) // MASK_ID_SCALE).astype(np.uint16)
 
+    def frame(self, i: int) -> np.ndarray:
+        """Intensity frame of GT frame i: (H, W) uint8 gray (the DAVIS APS frame)."""
+        return self._raw_frame(self._gt_index(i, "intensity frame", self.has_frames))
+
+    def _raw_frame(self, i: int) -> np.ndarray:
+        raise NotImplementedError
+
     def summary(self) -> dict[str, Any]:
         """Plain facts for display: duration, event count and rate, calibration, GT found."""
         duration_s = (self._end_us - self._start_us) / 1e6
@@ -465,6 +474,7 @@ class EvimoSequenceBase(ABC):
             "num_gt_frames": self._num_gt_frames,
             "has_depth": self.has_depth,
             "has_mask": self.has_mask,
+            "has_frames": self.has_frames,
             "has_poses": any(f.T_world_cam is not None for f in self.frames),
             "fx_fy_cx_cy": [float(v) for v in self.K[[0, 1, 0, 1], [0, 1, 2, 2]]],
             "k1_k2_p1_p2": [float(v) for v in self.D],
@@ -512,7 +522,8 @@ class EvimoNpzSequence(_InMemoryEvents):
     """An EV-IMO / EVIMO2v1 sequence: one .npz with events (N, 4) `t x y p`, GT and calibration.
 
     Keys used: events (required), K and D (else meta['meta']), index, discretization, depth
-    (F, H, W) uint16 mm, mask (F, H, W) uint16 id*1000, meta (pickled dict). Keys may be missing,
+    (F, H, W) uint16 mm, mask (F, H, W) uint16 id*1000, classical (F, H, W, 3) uint8 BGR DAVIS
+    frames (or None), meta (pickled dict). Keys may be missing,
     as in the pydvs samples (events, K, D, index, discretization only). Events and, on first use,
     depth/mask are decoded whole: the compressed npz cannot be read in parts.
     Resolution: GT shape, else meta['meta'], else `resolution=(W, H)`, else inferred (warned).
@@ -545,6 +556,7 @@ class EvimoNpzSequence(_InMemoryEvents):
         shape = gt_shape(self.path, headers)
         self.has_depth = "depth" in headers and not headers["depth"][1].hasobject
         self.has_mask = "mask" in headers and not headers["mask"][1].hasobject
+        self.has_frames = _has_frames(self.path, headers, shape)
         self._gt: dict[str, np.ndarray] = {}
         self._num_gt_frames = len(self.frames) if self.frames else (shape[0] if shape else 0)
         if shape and self.frames and shape[0] != len(self.frames):
@@ -567,6 +579,22 @@ class EvimoNpzSequence(_InMemoryEvents):
 
     def _raw_mask(self, i: int) -> np.ndarray:
         return self._stack("mask")[i]
+
+    def _raw_frame(self, i: int) -> np.ndarray:
+        img = self._stack("classical")[i]
+        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+
+
+def _has_frames(path: Path, headers, gt: tuple | None) -> bool:
+    """Whether `classical` holds uint8 frames (F, H, W[, 3]) on the GT grid (None: no frames)."""
+    if "classical" not in headers or headers["classical"][1].hasobject:
+        return False
+    shape, dtype = headers["classical"]
+    if dtype != np.uint8 or len(shape) not in (3, 4) or (len(shape) == 4 and shape[3] != 3):
+        raise DataError(path, f"'classical' must be uint8 (F, H, W[, 3]), got {dtype} {shape}")
+    if gt is not None and tuple(shape[:3]) != tuple(gt):
+        raise DataError(path, f"'classical' {shape[:3]} does not match the GT frames {gt}")
+    return True
 
 
 def detect_evimo_npz(path: Path) -> bool:

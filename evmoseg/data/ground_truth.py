@@ -10,8 +10,9 @@ What each format carries:
     event view), disparity (-> metric depth), forward/backward flow, moving-object masks, and
     camera poses (`gt/poses.txt`: synthetic only).
   EV-IMO / EVIMO2: depth (metres), object masks (every object moves independently, so object id
-    > 0 is "moving"), camera poses at the GT frames; no frames and no flow. The events and the GT
-    live on the raw (distorted) sensor grid: no undistortion is applied to either.
+    > 0 is "moving"), camera poses at the GT frames, the DAVIS frames of EV-IMO npz files
+    (`classical`; EVIMO2's classical camera is another view and is not used); no flow. The
+    events and the GT live on the raw (distorted) sensor grid: no undistortion is applied.
 """
 
 from __future__ import annotations
@@ -138,8 +139,11 @@ class EvimoGroundTruth:
         self.mask_times_us = self.frame_times_us if seq.has_mask else None
         self.poses = seq.camera_poses
 
-    def gray(self, t_us: int, tolerance_us: int) -> None:
-        return None
+    def gray(self, t_us: int, tolerance_us: int) -> np.ndarray | None:
+        if not self.seq.has_frames:
+            return None
+        i = nearest_index(self.frame_times_us, t_us, tolerance_us)
+        return None if i is None else self.seq.frame(i).astype(np.float32) / 255.0
 
     def depth(self, t_us: int, tolerance_us: int) -> np.ndarray | None:
         if not self.seq.has_depth:

@@ -316,6 +316,7 @@ def optical_flow_loss(
     flow_bwd: Tensor,
     image_bwd: Tensor,
     image_fwd: Tensor,
+    has_images: Tensor | None = None,
     *,
     lambda_img: float = 1.0,
     lambda_reg: float = 1.0,
@@ -328,7 +329,8 @@ def optical_flow_loss(
 
     flow_fwd: (B,2,H,W) F_fwd (flow network on S), at t0 pixels, displacement to t1 (pixels);
     flow_bwd: (B,2,H,W) F_bwd (flow network on S_rev), at t1 pixels, displacement to t0;
-    image_bwd, image_fwd: (B,C,H,W) images at t0 and t1, in [0, 1].
+    image_bwd, image_fwd: (B,C,H,W) images at t0 and t1, in [0, 1];
+    has_images: optional (B,) bool, the samples whose images exist (L_img skips the others).
 
     L_img inverse-warps each image with the flow that lives at its pixels: I_bwd against
     `warp_by_flow(I_fwd, F_fwd)` and I_fwd against `warp_by_flow(I_bwd, F_bwd)`. (The paper's
@@ -345,6 +347,9 @@ def optical_flow_loss(
     occluded_fwd = forward_backward_occlusion(flow_bwd, flow_fwd, *alphas)  # t1 pixels new at t1
     valid_bwd = erode_mask(inside_bwd) & ~occluded_bwd
     valid_fwd = erode_mask(inside_fwd) & ~occluded_fwd
+    if has_images is not None:
+        valid_bwd = valid_bwd & has_images.bool().view(-1, 1, 1, 1)
+        valid_fwd = valid_fwd & has_images.bool().view(-1, 1, 1, 1)
     img_bwd = image_reconstruction_loss(image_bwd, recon_bwd, valid_bwd)
     img_fwd = image_reconstruction_loss(image_fwd, recon_fwd, valid_fwd)
     l_img = img_bwd + img_fwd

@@ -86,6 +86,7 @@ def optical_flow_step(
         flow_t1,
         batch["image_bwd"],
         batch["image_fwd"],
+        batch["has_image_bwd"] & batch["has_image_fwd"],
         lambda_img=loss.img,
         lambda_reg=loss.reg,
         lambda_cyc=loss.cyc,

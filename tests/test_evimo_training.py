@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import TINY_MODEL
+from conftest import tiny_train_config
 from scipy.spatial.transform import Rotation
 
 from evmoseg.data import open_sequence, open_sequence_path
@@ -200,22 +200,10 @@ EVIMO_TINY = [
 
 
 def _train(root: Path, out: Path, stage: str, *extra: str):
-    from evmoseg.config import load_config
-    from evmoseg.train.config import TrainConfig
     from evmoseg.train.loop import train
 
-    overrides = [
-        f"stage={stage}",
-        f"data.root={root}",
-        "data.train=[ta,tb]",
-        "data.val=[va]",
-        f"out_dir={out}",
-        "optim.max_steps=2",
-        *TINY_MODEL,
-        *EVIMO_TINY,
-        *extra,
-    ]
-    return train(load_config(TrainConfig, None, overrides), progress=False)
+    cfg = tiny_train_config(root, out, stage, "optim.max_steps=2", *EVIMO_TINY, *extra)
+    return train(cfg, progress=False)
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ from torch import Tensor, nn
 
 from evmoseg.models.config import ModelConfig
 from evmoseg.models.outputs import DepthOutput
-from evmoseg.models.resnet_unet import ResNetUNet
+from evmoseg.models.resnet_unet import model_unet
 
 
 def disparity_to_depth(disparity: Tensor, min_depth_m: float, max_depth_m: float) -> Tensor:
@@ -25,14 +25,7 @@ class DepthNet(nn.Module):
         super().__init__()
         self.min_depth_m = cfg.min_depth_m
         self.max_depth_m = cfg.max_depth_m
-        self.unet = ResNetUNet(
-            cfg.num_bins,
-            1,
-            encoder=cfg.encoder,
-            decoder_channels=cfg.decoder_channels,
-            encoder_weights=cfg.encoder_weights,
-            stages=cfg.encoder_stages,
-        )
+        self.unet = model_unet(cfg, cfg.num_bins, 1)
 
     def forward(self, events: Tensor) -> DepthOutput:
         """events: (B, num_bins, H, W) -> depth and disparity, each (B, 1, H, W)."""

@@ -6,7 +6,7 @@ from torch import Tensor, nn
 
 from evmoseg.models.config import ModelConfig
 from evmoseg.models.outputs import FlowOutput
-from evmoseg.models.resnet_unet import ResNetUNet
+from evmoseg.models.resnet_unet import model_unet
 
 
 class FlowNet(nn.Module):
@@ -19,14 +19,7 @@ class FlowNet(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.flow_scale = cfg.flow_scale
-        self.unet = ResNetUNet(
-            cfg.num_bins,
-            2,
-            encoder=cfg.encoder,
-            decoder_channels=cfg.decoder_channels,
-            encoder_weights=cfg.encoder_weights,
-            stages=cfg.encoder_stages,
-        )
+        self.unet = model_unet(cfg, cfg.num_bins, 2)
 
     def forward(self, events: Tensor) -> FlowOutput:
         """events: (B, num_bins, H, W) -> flow (B, 2, H, W) px."""

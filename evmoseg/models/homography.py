@@ -7,7 +7,7 @@ from torch import Tensor, nn
 
 from evmoseg.models.config import ModelConfig
 from evmoseg.models.outputs import HomographyOutput
-from evmoseg.models.resnet_unet import ResNetUNet
+from evmoseg.models.resnet_unet import model_unet
 
 
 class HomographyNet(nn.Module):
@@ -22,14 +22,7 @@ class HomographyNet(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.scale = cfg.homography_scale
-        self.unet = ResNetUNet(
-            cfg.num_bins,
-            8,
-            encoder=cfg.encoder,
-            decoder_channels=cfg.decoder_channels,
-            encoder_weights=cfg.encoder_weights,
-            stages=cfg.encoder_stages,
-        )
+        self.unet = model_unet(cfg, cfg.num_bins, 8)
         nn.init.zeros_(self.unet.head.weight)
         nn.init.zeros_(self.unet.head.bias)
 

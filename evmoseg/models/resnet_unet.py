@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 import torch.nn.functional as F  # noqa: N812 (the PyTorch convention)
@@ -25,6 +25,9 @@ from torchvision.models import resnet18, resnet34
 from torchvision.models.resnet import ResNet
 
 from evmoseg.errors import DataError
+
+if TYPE_CHECKING:
+    from evmoseg.models.config import ModelConfig
 
 ENCODER_STRIDE = 32
 ENCODER_CHANNELS = (64, 64, 128, 256, 512)  # strides 2, 4, 8, 16, 32 (resnet18 and resnet34)
@@ -213,3 +216,18 @@ class ResNetUNet(nn.Module):
     def forward(self, x: Tensor, *bottleneck_args: Any) -> Tensor:
         """(B, C_in, H, W) -> (B, out_channels, H, W), any H and W."""
         return self.decode(self.encode(x), *bottleneck_args, size=x.shape[-2:])
+
+
+def model_unet(
+    cfg: ModelConfig, in_channels: int, out_channels: int, bottleneck: nn.Module | None = None
+) -> ResNetUNet:
+    """The ResNetUNet of a network with dense output, sized by the model config."""
+    return ResNetUNet(
+        in_channels,
+        out_channels,
+        encoder=cfg.encoder,
+        decoder_channels=cfg.decoder_channels,
+        encoder_weights=cfg.encoder_weights,
+        stages=cfg.encoder_stages,
+        bottleneck=bottleneck,
+    )

@@ -14,7 +14,7 @@ from torch import Tensor, nn
 
 from evmoseg.models.config import ModelConfig
 from evmoseg.models.outputs import SegmentationOutput
-from evmoseg.models.resnet_unet import ResNetUNet
+from evmoseg.models.resnet_unet import model_unet
 from evmoseg.models.temporal_attention import TemporalAttention
 
 
@@ -43,15 +43,7 @@ class SegmentationNet(nn.Module):
     def __init__(self, cfg: ModelConfig, in_channels: int):
         super().__init__()
         tam = TemporalAttention(cfg.bottleneck_channels, cfg.tam_heads) if cfg.tam else None
-        self.unet = ResNetUNet(
-            in_channels,
-            1,
-            encoder=cfg.encoder,
-            decoder_channels=cfg.decoder_channels,
-            encoder_weights=cfg.encoder_weights,
-            stages=cfg.encoder_stages,
-            bottleneck=tam,
-        )
+        self.unet = model_unet(cfg, in_channels, 1, tam)
 
     def forward(self, x: Tensor, memory: Sequence[Tensor] | None = None) -> SegmentationOutput:
         """x: (B, in_channels, H, W); memory: previous steps' `hidden`, each (B, C, h, w),

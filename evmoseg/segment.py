@@ -2,16 +2,18 @@
 
 Writes OUT/S/segmentation/: masks/NNNNNN.png (uint8, 255 = moving, camRect0 resolution),
 timestamps.txt (window ends, microseconds), odometry_events.txt (TUM: the pose net's window
-motions chained in camRect0, seconds), depth_flow/NNNNNN.npz on request, config.yaml and
-done.json. The run resumes: finished windows are kept (their poses in windows.csv), the temporal
-memory is rebuilt from the windows before the first missing one, and the folder counts as
-complete only once done.json exists.
+motions chained in camRect0, seconds), depth_flow/NNNNNN.npz on request, config.yaml, run.json
+(checkpoint and its SHA-256, config) and done.json. The run resumes: finished windows are kept
+(their poses in windows.csv) when run.json names the same checkpoint content and config (else it
+starts over), the temporal memory is rebuilt from the windows before the first missing one, and
+the folder counts as complete only once done.json exists.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import logging
 import sys
@@ -96,13 +98,14 @@ def segment_sequence(
     from evmoseg.pipeline import MotionSegmenter
 
     seg_dir = out / (name or seq.name) / "segmentation"
-    (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
-    save_config(cfg, seg_dir / "config.yaml")
-    (seg_dir / "done.json").unlink(missing_ok=True)
     gt = ground_truth(seq)
     segmenter = MotionSegmenter.from_checkpoint(
         checkpoint, gt.K, seq.resolution, cfg.device, cfg.tam_memory
     )
+    (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
+    (seg_dir / "done.json").unlink(missing_ok=True)
+    _start_or_resume(seg_dir, checkpoint, cfg)
+    save_config(cfg, seg_dir / "config.yaml")
     windows = list(
         window_bounds(seq.start_us, seq.end_us, cfg.slicer.window_ms, cfg.slicer.stride_ms)
     )
@@ -144,6 +147,32 @@ def segment_sequence(
             rows.append((t0, t1, T))
     _finish(seg_dir, rows, seq.start_us, windows)
     return seg_dir
+
+
+def _start_or_resume(seg_dir: Path, checkpoint: Path, cfg: SegmentConfig) -> None:
+    """Keep the finished windows only if they were made by the same checkpoint (by content) and
+    config; otherwise start over, so that no folder mixes the outputs of two runs."""
+    run = {
+        "checkpoint": str(checkpoint),
+        "checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(),
+        "config": cfg.model_dump(mode="json"),
+    }
+    path = seg_dir / "run.json"
+    try:
+        previous = json.loads(path.read_text()) if path.is_file() else None
+    except json.JSONDecodeError:
+        previous = None
+    same = previous is not None and all(
+        previous.get(k) == run[k] for k in ("checkpoint_sha256", "config")
+    )
+    if not same:
+        if (seg_dir / "windows.csv").is_file():
+            log.info("%s: made by another checkpoint or config, starting over", seg_dir)
+        (seg_dir / "windows.csv").unlink(missing_ok=True)
+        for old in [*seg_dir.glob("masks/*.png"), *seg_dir.glob("depth_flow/*.npz")]:
+            old.unlink()
+    with atomic_open(path) as f:
+        json.dump(run, f, indent=2)
 
 
 def read_windows(path: Path) -> list[tuple[int, int, np.ndarray]]:

@@ -129,6 +129,25 @@ def test_segment_resume_and_score(tiny_data, tiny_checkpoint, tmp_path):
     assert motion["pose_per_window"]["windows"] == 6
 
 
+def test_segment_starts_over_for_another_checkpoint_or_config(tiny_data, tiny_checkpoint, tmp_path):
+    seq = open_sequence(tiny_data, "va")
+    seg = segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(), progress=False)
+    first = (seg / "windows.csv").read_text()
+    # a folder left by another run (here: other config) is not resumed, nothing of it is kept
+    (seg / "masks" / "000099.png").write_bytes(b"stale")
+    run = json.loads((seg / "run.json").read_text())
+    assert len(run["checkpoint_sha256"]) == 64
+    segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(tam_memory=2), progress=False)
+    assert not (seg / "masks" / "000099.png").exists()
+    assert len(list((seg / "masks").glob("*.png"))) == 6
+    assert json.loads((seg / "run.json").read_text())["config"]["tam_memory"] == 2
+    # the same run again resumes (a finished folder is kept as it is)
+    (seg / "masks" / "000099.png").write_bytes(b"kept")
+    segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(tam_memory=2), progress=False)
+    assert (seg / "masks" / "000099.png").exists()
+    assert (seg / "windows.csv").read_text().count("\n") == first.count("\n")
+
+
 def test_wrong_checkpoint(tiny_data, tmp_path):
     seq = open_sequence(tiny_data, "va")
     bad = tmp_path / "bad.pt"

@@ -3,9 +3,9 @@
 `python -m evaluation.motion --data-root R --seq S --results OUT` reads OUT/S/segmentation/
 (depth_flow/NNNNNN.npz written with `--set save_depth_flow=true`, windows.csv) and writes
 motion_metrics.json: flow EPE / 1PE / 3PE against the GT flow at the window end (t1 -> t0, the
-convention of the flow net), depth abs-rel / RMSE / delta<1.25 against the disparity GT at t1
-(metric, and after median scaling), and the pose net's per-window relative error against
-gt/poses.txt (translation m, rotation deg, per 100 ms window).
+convention of the flow net), depth abs-rel / RMSE / delta<1.25 against the GT depth at t1
+(metric, and after median scaling), and the pose net's per-window relative error against the GT
+camera poses (translation m, rotation deg, per window), wherever the sequence's format has them.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from evmoseg.cli import main_entry
-from evmoseg.data.timestamps import nearest_index
+from evmoseg.data.ground_truth import ground_truth
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open
 from evmoseg.metrics import depth_errors, flow_errors
@@ -37,57 +37,47 @@ def score_motion(seq, seg_dir: Path) -> dict:
     files = sorted((seg_dir / "depth_flow").glob("*.npz"))
     if not files:
         raise DataError(seg_dir, "no depth_flow/*.npz (run segment with save_depth_flow=true)")
+    gt = ground_truth(seq)
+    windows = read_windows(seg_dir / "windows.csv")
+    start_of = {t1: t0 for t0, t1, _ in windows}
     flow_rows, depth_rows, depth_med_rows = [], [], []
     has_pose = False
     for path in files:
         data = np.load(path, allow_pickle=False)
         t1 = int(data["t1_us"])
         has_pose |= "T_t0_t1" in data
-        if seq.flow_backward is not None and "flow" in data:
-            j = nearest_index(seq.flow_backward.timestamps_us[:, 0], t1, TOLERANCE_US)
-            if j is not None:
-                gt, valid = seq.flow_backward.read(j)
-                flow_rows.append(flow_errors(data["flow"], gt, valid))
-        if seq.disparity is not None and "depth" in data:
-            j = nearest_index(seq.disparity.timestamps_us, t1, TOLERANCE_US)
-            if j is not None:
-                disp, valid = seq.disparity.read(j)
-                gt = seq.calibration.disparity_to_depth(disp)
-                h, w = data["depth"].shape
-                gt = cv2.resize(gt, (w, h), interpolation=cv2.INTER_NEAREST)
-                valid = (
-                    cv2.resize(valid.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
-                )
-                depth_rows.append(depth_errors(data["depth"], gt, valid & (gt > 0)))
-                depth_med_rows.append(depth_errors(data["depth"], gt, valid & (gt > 0), True))
+        flow = gt.flow(t1, start_of[t1], TOLERANCE_US) if t1 in start_of else None
+        if flow is not None and "flow" in data:
+            flow_rows.append(flow_errors(data["flow"], *flow))
+        depth = gt.depth(t1, TOLERANCE_US)
+        if depth is not None and "depth" in data:
+            h, w = data["depth"].shape
+            depth = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
+            depth_rows.append(depth_errors(data["depth"], depth, depth > 0))
+            depth_med_rows.append(depth_errors(data["depth"], depth, depth > 0, True))
     result: dict = {
         "flow": {**_mean(flow_rows), "windows": len(flow_rows)},
         "depth_metric": {**_mean(depth_rows), "windows": len(depth_rows)},
         "depth_median_scaled": _mean(depth_med_rows),
     }
-    poses = seq.gt_poses
-    windows = read_windows(seg_dir / "windows.csv")
-    if poses is not None and windows and has_pose:  # a model without a pose net: no metric
-        t, T = poses
-        trans, rot = [], []
+    if has_pose:  # a model without a pose net: no metric
+        trans, rot, gt_trans = [], [], []
         for t0, t1, est in windows:
-            if t0 < t[0] or t1 > t[-1]:
+            gt_rel = gt.motion(t0, t1, TOLERANCE_US)
+            if gt_rel is None:
                 continue
-            gt_rel = np.linalg.inv(T[np.searchsorted(t, t0)]) @ T[np.searchsorted(t, t1)]
             err = np.linalg.inv(gt_rel) @ est
             trans.append(np.linalg.norm(err[:3, 3]))
             c = np.clip((np.trace(err[:3, :3]) - 1) / 2, -1, 1)
             rot.append(np.degrees(np.arccos(c)))
-        gt_speed = [
-            np.linalg.norm((np.linalg.inv(T[i]) @ T[i + 100])[:3, 3])
-            for i in range(0, len(T) - 100, 100)
-        ]
-        result["pose_per_window"] = {
-            "translation_error_m": float(np.mean(trans)) if trans else float("nan"),
-            "rotation_error_deg": float(np.mean(rot)) if rot else float("nan"),
-            "gt_translation_per_window_m": float(np.mean(gt_speed)) if gt_speed else float("nan"),
-            "windows": len(trans),
-        }
+            gt_trans.append(np.linalg.norm(gt_rel[:3, 3]))
+        if trans:
+            result["pose_per_window"] = {
+                "translation_error_m": float(np.mean(trans)),
+                "rotation_error_deg": float(np.mean(rot)),
+                "gt_translation_per_window_m": float(np.mean(gt_trans)),
+                "windows": len(trans),
+            }
     return result
 
 

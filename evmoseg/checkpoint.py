@@ -79,6 +79,16 @@ def export_checkpoint(src: str | Path, dst: str | Path) -> Path:
     """A deployable copy of `src`: networks, model config, resolution, stage, resolved config and
     metrics; no optimizer or RNG state (they only serve resuming)."""
     ckpt = load_checkpoint(src)
-    keep = ("model_config", "nets", "stage", "epoch", "step", "config", "resolution", "metrics")
+    keep = (
+        "model_config",
+        "nets",
+        "trained_nets",
+        "stage",
+        "epoch",
+        "step",
+        "config",
+        "resolution",
+        "metrics",
+    )
     save_checkpoint(dst, **{k: ckpt[k] for k in keep if k in ckpt}, exported_from=str(src))
     return Path(dst)

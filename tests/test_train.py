@@ -65,7 +65,7 @@ def test_cosine_rate_decays_from_lr_to_min_lr():
 def test_self_supervised_stages_reduce_their_loss(tiny_data, tmp_path, stage):
     """Overfitting two fixed batches: the stage loss goes down (the losses train the nets)."""
     cfg = tiny_train_config(tiny_data, tmp_path, stage)
-    nets, trained = build_nets(cfg)
+    nets, trained, _ = build_nets(cfg)
     ds = WindowDataset(resolve_sequences(tiny_data, ["ta"]), cfg.data.windows)
     batches = list(DataLoader(torch.utils.data.Subset(ds, [1, 2, 3, 4]), batch_size=2))
     opt = torch.optim.Adam([p for n in trained for p in nets[n].parameters()], lr=1e-3)
@@ -94,6 +94,24 @@ def test_bad_configs(tiny_data, tmp_path):
     cfg = tiny_train_config(tiny_data, tmp_path, "optical_flow", "optim.batch_size=64")
     with pytest.raises(ConfigError, match="no full batch"):
         train(cfg, progress=False)
+
+
+def test_segmentation_stage_keeps_the_trained_frozen_networks(tiny_data, tiny_checkpoint, tmp_path):
+    """Every stage stores untrained copies of the other networks: the segmentation stage must take
+    depth and pose from the motion-compensation checkpoint, not from the later flow one."""
+    stages = tiny_checkpoint.parents[1]
+    mc, of = (
+        load_checkpoint(stages / s / "best.pt") for s in ("motion_compensation", "optical_flow")
+    )
+    seg = load_checkpoint(tiny_checkpoint)
+    assert seg["trained_nets"] == ["depth", "flow", "pose", "segmentation"]
+    for name, source in (("depth", mc), ("pose", mc), ("flow", of)):
+        for key, value in source["nets"][name].items():
+            assert torch.equal(seg["nets"][name][key], value), (name, key)
+    only_mc = f"init=[{stages / 'motion_compensation' / 'best.pt'}]"
+    cfg = tiny_train_config(tiny_data, tmp_path, "segmentation", only_mc)
+    with pytest.raises(ConfigError, match="no init checkpoint has trained flow"):
+        build_nets(cfg)
 
 
 def test_init_refuses_other_output_scales(tiny_data, tiny_checkpoint, tmp_path):

@@ -132,26 +132,43 @@ def stage_loss(cfg: TrainConfig, nets, batch) -> tuple:
     return segmentation_step(nets, cfg.model, batch, cfg.loss)
 
 
-def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str]]:
-    """The networks of cfg.model, initialised from cfg.init checkpoints; (nets, trained names).
-    Networks this stage does not train are frozen. A network this stage trains is taken only
-    from a checkpoint whose stage trained it too (an earlier stage's untrained copy may have
-    another architecture, e.g. in the ablation)."""
+def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str], set[str]]:
+    """The networks of cfg.model initialised from cfg.init checkpoints: (nets, names this stage
+    trains, names whose weights are trained: these and the ones loaded trained).
+
+    Networks this stage does not train are frozen. A network is taken from a checkpoint only
+    where it was trained (`trained_checkpoint_nets`): every checkpoint also stores the untrained
+    copies of the other networks, which must never overwrite a trained one. The segmentation
+    stage refuses frozen networks that no init checkpoint trained (their random weights would
+    feed the segmentation)."""
     nets = build_networks(cfg.model)
     trained = [n for n in TRAINED_NETS[cfg.stage] if n in nets]
+    if not trained:
+        raise ConfigError(f"stage {cfg.stage} trains none of the networks {sorted(nets)}")
+    loaded: set[str] = set()
     for path in cfg.init:
         ckpt = load_checkpoint(path)
         _check_output_scales(cfg, ckpt, path)
-        trained_there = TRAINED_NETS.get(ckpt.get("stage", ""), ())
-        for name, state in ckpt["nets"].items():
-            if name in nets and (name not in trained or name in trained_there):
-                load_state(nets[name], state, name, path)
-    if not trained:
-        raise ConfigError(f"stage {cfg.stage} trains none of the networks {sorted(nets)}")
+        for name in trained_checkpoint_nets(ckpt) & set(nets):
+            load_state(nets[name], ckpt["nets"][name], name, path)
+            loaded.add(name)
+    untrained = sorted(set(nets) - set(trained) - loaded)
+    if cfg.stage == "segmentation" and untrained:
+        raise ConfigError(
+            f"no init checkpoint has trained {', '.join(untrained)} (init: {list(cfg.init)}): "
+            "train the motion_compensation and optical_flow stages first and list their best.pt"
+        )
     for name, net in nets.items():
         net.requires_grad_(name in trained)
         net.train(name in trained)
-    return nets, trained
+    return nets, trained, set(trained) | loaded
+
+
+def trained_checkpoint_nets(ckpt: dict) -> set[str]:
+    """Names of the networks a checkpoint holds trained weights of: its `trained_nets`, else (older
+    checkpoints) those its own stage trained."""
+    names = ckpt.get("trained_nets")
+    return set(names) if names is not None else set(TRAINED_NETS.get(ckpt.get("stage", ""), ()))
 
 
 # Model settings that scale network outputs without showing in the weights: a frozen network
@@ -230,7 +247,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     _set_seed(cfg.seed)
 
     # 1. Networks: built from the model config, initialised and frozen as the stage says
-    nets, trained = build_nets(cfg)
+    nets, trained, learned = build_nets(cfg)
     for net in nets.values():
         net.to(device)
     modules = {n: nets[n] for n in trained}
@@ -303,6 +320,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             path,
             model_config=cfg.model.model_dump(mode="json"),
             nets={n: net.state_dict() for n, net in nets.items()},
+            trained_nets=sorted(learned),
             stage=cfg.stage,
             epoch=epoch,
             step=step,

@@ -5,6 +5,7 @@ model:
   encoder: resnet18
   encoder_stages: 3
   decoder_channels: [64, 32, 16]
+  pose_translation_scale: 1.0  # metres per unit of the pose head (rotation keeps 0.01)
 data:
   train: [synth_city_00, synth_city_01, synth_city_02, synth_suburb_00, synth_suburb_01, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02]
   val: [synth_city_val_00, synth_dynamic_val_00]

@@ -163,6 +163,9 @@ class MotionSegmenter:
             if name not in ckpt["nets"]:
                 raise EvmosegError(f"{path}: checkpoint has no {name!r} network")
             load_state(net, ckpt["nets"][name], name, path)
+        untrained = sorted(set(nets) - set(ckpt.get("trained_nets", nets)))
+        if untrained:
+            log.warning("%s: the %s network(s) were never trained", path, ", ".join(untrained))
         resolution = ckpt.get("resolution") or sensor_resolution
         return cls(nets, cfg, K_sensor, sensor_resolution, tuple(resolution), device)
 

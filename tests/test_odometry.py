@@ -252,11 +252,14 @@ def test_diverged_motions_are_flagged_and_never_fused():
     assert relative_motions(fused.T_world_cam) == pytest.approx(truth, abs=1e-3)
 
 
-def test_a_biased_source_is_flagged_and_down_weighted():
+@pytest.mark.parametrize("bias_m", [-0.6, -0.2])  # the events see 40 % / 80 % of the motion
+def test_a_biased_source_is_flagged_and_down_weighted(bias_m):
+    """Also when the bias is small enough that the fused trajectory stays near the precise
+    source: then the precise source's whitened residuals are the larger ones."""
     n = 80
     truth = drive(n)
     lidar = noisy_motions(truth, 0.002, 0.02, 3)
-    biased = noisy_motions(truth, 0.004, 0.04, 4, bias=(0, 0, -0.6))  # sees 40 % of the motion
+    biased = noisy_motions(truth, 0.004, 0.04, 4, bias=(0, 0, bias_m))
     sources = [
         MotionSource("lidar", lidar, LIDAR_SIG),
         MotionSource("events", biased, EVENTS_SIG, robust=True),

@@ -307,6 +307,11 @@ def bias_scores(result: gtsam.Values, factors: list[_Factor]) -> dict[str, float
     }
 
 
+def _mean_log_sigma(factors: list[_Factor], source: str) -> float:
+    """Mean log of the sigmas a source claims over its factors (larger: less precise)."""
+    return float(np.mean([np.log(f.sigmas) for f in factors if f.source == source]))
+
+
 def fuse_motions(
     t_us: np.ndarray,
     sources: list[MotionSource],
@@ -330,9 +335,10 @@ def fuse_motions(
 
     Steps: 1. flag diverged motions; 2. build the graph (prior on X(0) at the identity, between
     factors per source, gap factors); 3. initial values by chaining; 4. optimise (batch LM or
-    iSAM2); 5. bias test: a source whose whitened residuals have a significant mean
-    (`bias_scores` > max_bias_score; None: no test) is flagged, down-weighted by sigma_scale and
-    the graph optimised again, one source at a time, never the last trusted one; 6. marginals,
+    iSAM2); 5. bias test: when a source's whitened residuals have a significant mean
+    (`bias_scores` > max_bias_score; None: no test), the least precise trusted source (largest
+    claimed sigmas) is flagged, down-weighted by sigma_scale and the graph optimised again, one
+    source at a time, never the last trusted one; 6. marginals,
     outliers. Sigmas scale by sqrt(dt / window_s).
     extra: further factors on further keys (the IMU's ImuTerms: insert_values(values, T_init),
     add_factors(graph)); batch mode only.
@@ -385,13 +391,18 @@ def fuse_motions(
         trusted = [n for n, w in weights.items() if w == 1.0 and n in scores]
         if len(trusted) < 2:
             break
-        worst = max(trusted, key=lambda n: scores[n])
-        if scores[worst] <= max_bias_score:
+        biased = max(trusted, key=lambda n: scores[n])
+        if scores[biased] <= max_bias_score:
             break
+        # Sources that disagree cannot both be right, and the whitened residuals always point at
+        # the one claiming the smaller sigmas (the fused trajectory stays close to it): the
+        # least precise source is the one down-weighted.
+        worst = max(trusted, key=lambda n: _mean_log_sigma(factors, n))
         weights[worst] = sigma_scale
         flags.append(
-            f"{worst}: systematic disagreement with the fused trajectory (bias score "
-            f"{scores[worst]:.1f} > {max_bias_score:g}): down-weighted by {sigma_scale:g}"
+            f"{worst}: systematic disagreement with the fused trajectory (bias score of "
+            f"{biased} {scores[biased]:.1f} > {max_bias_score:g}; {worst} is the least precise "
+            f"source): down-weighted by {sigma_scale:g}"
         )
     flags.extend(
         f"window ending {t_us[k + 1]} us: no source measured it (weak gap factor)" for k in gaps

@@ -357,7 +357,7 @@ class EvimoSequenceBase(ABC):
     discretization_s: float
     has_depth: bool
     has_mask: bool
-    has_frames: bool = False  # intensity frames of the event sensor itself, one per GT frame
+    has_frames: bool = False  # intensity frames of the sensor itself per GT frame (npz: `frame`)
     _resolution: tuple[int, int]
     _start_us: int
     _end_us: int
@@ -453,13 +453,6 @@ class EvimoSequenceBase(ABC):
         """
         raw = self._raw_mask(self._gt_index(i, "mask", self.has_mask)).astype(np.uint32)
         return ((raw + MASK_ID_SCALE // 2) // MASK_ID_SCALE).astype(np.uint16)
-
-    def frame(self, i: int) -> np.ndarray:
-        """Intensity frame of GT frame i: (H, W) uint8 gray (the DAVIS APS frame)."""
-        return self._raw_frame(self._gt_index(i, "intensity frame", self.has_frames))
-
-    def _raw_frame(self, i: int) -> np.ndarray:
-        raise NotImplementedError
 
     def summary(self) -> dict[str, Any]:
         """Plain facts for display: duration, event count and rate, calibration, GT found."""
@@ -580,8 +573,9 @@ class EvimoNpzSequence(_InMemoryEvents):
     def _raw_mask(self, i: int) -> np.ndarray:
         return self._stack("mask")[i]
 
-    def _raw_frame(self, i: int) -> np.ndarray:
-        img = self._stack("classical")[i]
+    def frame(self, i: int) -> np.ndarray:
+        """Intensity frame of GT frame i: (H, W) uint8 gray (the DAVIS APS frame)."""
+        img = self._stack("classical")[self._gt_index(i, "intensity frame", self.has_frames)]
         return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
 
 

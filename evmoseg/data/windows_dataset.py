@@ -22,7 +22,7 @@ seeded by (seed, epoch, index): a sample is the same in every run, worker count 
 
 from __future__ import annotations
 
-import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -42,8 +42,7 @@ from evmoseg.errors import DataError
 from evmoseg.events.array import Events, rescale
 from evmoseg.events.frame_stack import event_frame_stack
 from evmoseg.events.reversal import reverse_events
-
-log = logging.getLogger(__name__)
+from evmoseg.geometry import flip_pose
 
 
 class AugmentConfig(Config):
@@ -92,12 +91,12 @@ class WindowDataset(Dataset):
         self.augment = config.augment.enabled
         self.paths = [Path(p) for p in sequences]
         self._seqs: dict[int, tuple[Sequence, GroundTruth]] = {}
+        self._pid = os.getpid()
         self.windows: list[_Window] = []
         for i in range(len(self.paths)):
             seq, gt = self.sequence(i)
             for t0, t1 in self._window_bounds(seq, gt):
                 self.windows.append(_Window(i, t0, t1))
-        self._seqs = {}  # reopened per process on first use: h5 handles must not cross a fork
         if not self.windows:
             raise ValueError(f"no full {config.window_ms} ms window in {len(self.paths)} sequences")
 
@@ -121,7 +120,10 @@ class WindowDataset(Dataset):
         return len(self.windows)
 
     def sequence(self, i: int) -> tuple[Sequence, GroundTruth]:
-        """Sequence i and its ground truth, opened on first use in this process."""
+        """Sequence i and its ground truth, opened on first use in this process (h5 handles must
+        not cross a fork: a data-loader worker reopens what its parent had open)."""
+        if self._pid != os.getpid():
+            self._seqs, self._pid = {}, os.getpid()
         if i not in self._seqs:
             seq = open_sequence_path(self.paths[i], DataConfig(masks=self.masks))
             self._seqs[i] = (seq, ground_truth(seq))
@@ -187,12 +189,6 @@ class WindowDataset(Dataset):
             K[0, 2] = (w - 1) - K[0, 2]
         return K
 
-    @staticmethod
-    def _flip_motion(T_t0_t1: np.ndarray) -> np.ndarray:
-        """A mirrored image is the view of a mirrored world: conjugate by diag(-1, 1, 1)."""
-        S = np.diag([-1.0, 1.0, 1.0, 1.0])
-        return S @ T_t0_t1 @ S
-
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         win = self.windows[index]
         seq, gt = self.sequence(win.seq)
@@ -242,10 +238,10 @@ class WindowDataset(Dataset):
                 np.zeros((1, h, w), bool) if m is None else (valid > 0)[None]
             )
         T = gt.motion(t0, t1, tol)
-        if T is not None and tf[4]:
-            T = self._flip_motion(T)
         sample["has_pose"] = torch.tensor(T is not None)
-        sample["T_t0_t1"] = torch.from_numpy(np.eye(4) if T is None else T).float()
+        T = torch.from_numpy(np.eye(4) if T is None else T)
+        # a mirrored image is the view of a mirrored world
+        sample["T_t0_t1"] = (flip_pose(T) if tf[4] else T).float()
         sample["baseline_m"] = torch.tensor(gt.baseline_m, dtype=torch.float32)
         if self.config.history:
             span = t1 - t0

@@ -119,6 +119,17 @@ def rigid_reprojection(
     return RigidReprojection(warped, inside & in_front, z, sampled[:, -1:])
 
 
+def _warped_image_error(
+    target: Tensor, source: Tensor, warped: Tensor, in_view: Tensor, generator
+) -> tuple[Tensor, Tensor]:
+    """(per-pixel photometric error of `warped` against `target`, the motion-compensation V: in
+    view, eroded by the SSIM window (`erode_mask`), and not stationary (auto-mask against the
+    unwarped `source`)), all (B,1,H,W)."""
+    error = photometric_error(target, warped)
+    valid = erode_mask(in_view) & automask(target, source, error, generator=generator)
+    return error, valid
+
+
 def _rigid_image_term(
     target: Tensor,
     source: Tensor,
@@ -132,8 +143,9 @@ def _rigid_image_term(
     inconsistency either weights the error by Bian's `1 - diff` (max_diff None) or removes the
     pixels with diff > max_diff from V.
     """
-    error = photometric_error(target, reprojection.warped)
-    valid = erode_mask(reprojection.in_view) & automask(target, source, error, generator=generator)
+    error, valid = _warped_image_error(
+        target, source, reprojection.warped, reprojection.in_view, generator
+    )
     weight = None
     if depth_consistency_max_diff is None:
         weight = depth_consistency_weight(reprojection.depth_computed, reprojection.depth_projected)
@@ -297,8 +309,7 @@ def homography_compensation_loss(
             (image_bwd, image_fwd, offsets_bwd),
         ):
             warped, in_view = warp_image_homography(source, homography_from_corners(offsets, H, W))
-            error = photometric_error(target, warped)
-            valid = erode_mask(in_view) & automask(target, source, error, generator=generator)
+            error, valid = _warped_image_error(target, source, warped, in_view, generator)
             l_img = l_img + masked_mean(error, valid & selected.view(-1, 1, 1, 1))
     total = lambda_cm * l_cm + lambda_img * l_img
     terms = {

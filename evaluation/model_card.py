@@ -48,6 +48,15 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
     ]
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
     tam = "on" if model.tam else "off"
+    threshold = float(ckpt.get("mask_threshold", 0.5))
+    val = ckpt.get("metrics") or {}
+    if "val_threshold" in val:
+        calibration = (
+            f"the threshold that scored best on the validation split (IoU "
+            f"{_f(val['val_iou'])}, {_f(val['val_iou_at_half'])} at 0.5)"
+        )
+    else:
+        calibration = "the default"
     return f"""# Model card: {checkpoint.name}
 
 **What it is.** evmoseg networks ({model.encoder} encoders using {model.encoder_stages} of their 5
@@ -55,7 +64,8 @@ stages, U-Net decoders {list(model.decoder_channels)}, temporal attention {tam} 
 stride-{2**model.encoder_stages} bottleneck; depth, pose, flow and segmentation networks,
 {n_params / 1e6:.2f} M parameters), trained on the synthetic world only, at {res[0]}x{res[1]}
 network input. The pipeline resizes
-event windows of any sensor resolution to that input and the masks back.
+event windows of any sensor resolution to that input and the masks back. A pixel is moving where
+its probability reaches {threshold:.2f}: {calibration}; `--set mask_threshold=...` changes it.
 
 **Data.** `configs/sim/dataset.yaml` (generated with `python -m evmoseg.sim.dataset`): train
 {data.get("train")}, validation {data.get("val")}; the test split

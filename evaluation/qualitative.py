@@ -78,7 +78,7 @@ def window_tiles(seq, gt, segmenter, k: int, windows: list[tuple[int, int]]) -> 
         events,
         compensated,
         flow,
-        mask_overlay(events, res.mask_prob >= 0.5),
+        mask_overlay(events, res.mask),
         mask_overlay(events, gt_moving, (40, 40, 200)),
     ]
 

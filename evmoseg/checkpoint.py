@@ -89,6 +89,7 @@ def export_checkpoint(src: str | Path, dst: str | Path) -> Path:
         "config",
         "resolution",
         "metrics",
+        "mask_threshold",
     )
     save_checkpoint(dst, **{k: ckpt[k] for k in keep if k in ckpt}, exported_from=str(src))
     return Path(dst)

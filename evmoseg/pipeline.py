@@ -102,6 +102,7 @@ def predict_window(
 @dataclass
 class WindowResult:
     """One window's outputs in the sensor (camRect0) view, numpy: mask_prob (H,W) in [0,1],
+    mask (H,W) bool moving (mask_prob at or above the segmenter's threshold),
     T_t0_t1 (4,4) predicted camera motion over the window, depth (h,w) m at model resolution,
     flow (H,W,2) px at sensor resolution (None without a flow net); with `keep_inputs`, stack
     (Nb,h,w) the event frame stack and seg_input (C,h,w) what the segmentation net saw (S_mc
@@ -110,6 +111,7 @@ class WindowResult:
     t0_us: int
     t1_us: int
     mask_prob: np.ndarray
+    mask: np.ndarray
     T_t0_t1: np.ndarray | None
     depth: np.ndarray | None
     flow: np.ndarray | None
@@ -122,7 +124,8 @@ class MotionSegmenter:
     """Feed windows in time order; the temporal-attention memory is kept until `reset()`.
 
     Windows are binned at the model resolution (event coordinates scaled, none lost) and the
-    mask is resized back to the sensor resolution.
+    mask is resized back to the sensor resolution. `mask_threshold` turns the probability into
+    the mask (a checkpoint stores the one its validation split scored best).
     """
 
     def __init__(
@@ -133,8 +136,12 @@ class MotionSegmenter:
         sensor_resolution: tuple[int, int],
         model_resolution: tuple[int, int] | None = None,
         device: str | torch.device = "cpu",
+        mask_threshold: float = 0.5,
     ):
+        if not 0.0 < mask_threshold < 1.0:
+            raise EvmosegError(f"mask_threshold must lie in (0, 1), got {mask_threshold}")
         self.cfg, self.device = cfg, torch.device(device)
+        self.mask_threshold = mask_threshold
         self.nets = {k: v.to(self.device).eval() for k, v in nets.items()}
         self.sensor_resolution = tuple(sensor_resolution)
         self.model_resolution = tuple(model_resolution or sensor_resolution)
@@ -152,8 +159,10 @@ class MotionSegmenter:
         sensor_resolution: tuple[int, int],
         device: str | torch.device = "cpu",
         tam_memory: int | None = None,
+        mask_threshold: float | None = None,
     ) -> MotionSegmenter:
-        """Rebuild the networks from a checkpoint's own model config and load their weights."""
+        """Rebuild the networks from a checkpoint's own model config and load their weights;
+        tam_memory and mask_threshold default to the checkpoint's (0.5 for old checkpoints)."""
         ckpt = load_checkpoint(path)
         cfg = ModelConfig.model_validate(ckpt["model_config"])
         if tam_memory is not None:
@@ -167,7 +176,11 @@ class MotionSegmenter:
         if untrained:
             log.warning("%s: the %s network(s) were never trained", path, ", ".join(untrained))
         resolution = ckpt.get("resolution") or sensor_resolution
-        return cls(nets, cfg, K_sensor, sensor_resolution, tuple(resolution), device)
+        if mask_threshold is None:
+            mask_threshold = float(ckpt.get("mask_threshold", 0.5))
+        return cls(
+            nets, cfg, K_sensor, sensor_resolution, tuple(resolution), device, mask_threshold
+        )
 
     def reset(self) -> None:
         """Forget the memory (call between sequences)."""
@@ -206,8 +219,16 @@ class MotionSegmenter:
             flow = f.permute(1, 2, 0).cpu().numpy()
         T = exp_se3(pred.xi)[0].cpu().numpy().astype(np.float64) if pred.xi is not None else None
         depth = pred.depth[0, 0].cpu().numpy() if pred.depth is not None else None
+        prob = prob[0, 0].cpu().numpy()
         result = WindowResult(
-            t0_us, t1_us, prob[0, 0].cpu().numpy(), T, depth, flow, int(events["t"].size)
+            t0_us,
+            t1_us,
+            prob,
+            prob >= self.mask_threshold,
+            T,
+            depth,
+            flow,
+            int(events["t"].size),
         )
         if keep_inputs:
             result.stack = stack[0].cpu().numpy()

@@ -40,6 +40,8 @@ class SegmentConfig(Config):
 
     slicer: SlicerConfig = SlicerConfig()
     tam_memory: int | None = None  # previous windows used as memory (None: the checkpoint's)
+    mask_threshold: float | None = None  # moving where the probability reaches it (None: the
+    # checkpoint's, calibrated on its validation split)
     save_depth_flow: bool = False
     oracle_motion: bool = False  # GT depth + pose for the motion compensation (upper bound)
     oracle_flow: bool = False  # GT flow instead of the flow net
@@ -100,7 +102,7 @@ def segment_sequence(
     seg_dir = out / (name or seq.name) / "segmentation"
     gt = ground_truth(seq)
     segmenter = MotionSegmenter.from_checkpoint(
-        checkpoint, gt.K, seq.resolution, cfg.device, cfg.tam_memory
+        checkpoint, gt.K, seq.resolution, cfg.device, cfg.tam_memory, cfg.mask_threshold
     )
     (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
     (seg_dir / "done.json").unlink(missing_ok=True)
@@ -133,7 +135,7 @@ def segment_sequence(
             res = segmenter.step(
                 seq.events(t0, t1), t0, t1, _oracle(seq, gt, t0, t1, segmenter, cfg)
             )
-            mask = np.where(res.mask_prob >= 0.5, 255, 0).astype(np.uint8)
+            mask = np.where(res.mask, 255, 0).astype(np.uint8)
             with atomic_path(seg_dir / "masks" / f"{k:06d}.png") as tmp:
                 cv2.imwrite(str(tmp), mask)
             if cfg.save_depth_flow:

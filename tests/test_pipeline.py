@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from evaluation.motion import score_motion
+from evmoseg.checkpoint import load_checkpoint
 from evmoseg.data import open_sequence
 from evmoseg.errors import DataError, EvmosegError
 from evmoseg.events import empty_events
@@ -48,6 +49,10 @@ def test_stream_memory_and_odd_resolution():
     assert s.memory == []
     r1_fresh = s.step(random_events(3000, 100, 75, 100_000, 200_000, 1), 100_000, 200_000)
     assert not np.array_equal(r1.mask_prob, r1_fresh.mask_prob)  # the memory is used
+    assert np.array_equal(r1_fresh.mask, r1_fresh.mask_prob >= 0.5)
+    s.mask_threshold = 0.9
+    r1_strict = s.step(random_events(3000, 100, 75, 100_000, 200_000, 1), 100_000, 200_000)
+    assert np.array_equal(r1_strict.mask, r1_strict.mask_prob >= 0.9)
     empty = s.step(empty_events(), 200_000, 300_000)  # an empty window is a window
     assert empty.num_events == 0 and np.isfinite(empty.mask_prob).all()
 
@@ -178,3 +183,5 @@ def test_model_card_from_scores(tiny_data, tiny_checkpoint, tmp_path):
     summary = score_split(tiny_data, "val", tiny_checkpoint, tmp_path, progress=False)
     card = model_card(tiny_checkpoint, summary, "2 steps per stage")
     assert f"{summary['iou']:.3f}" in card and "va" in card and "2 steps per stage" in card
+    threshold = load_checkpoint(tiny_checkpoint)["mask_threshold"]
+    assert f"probability reaches {threshold:.2f}: the threshold that scored best" in card

@@ -274,3 +274,25 @@ def test_kiss_icp_follows_generated_lidar(tmp_path):
     assert dist >= 100.0
     drift = np.linalg.norm(est[-1][:3, 3] - gt[-1][:3, 3]) / dist
     assert drift < 0.03, f"drift {drift:.3%} over {dist:.0f} m"
+
+
+def test_dataset_in_parallel_matches_one_by_one_and_resumes(tmp_path):
+    from evmoseg.sim.dataset import DatasetConfig, generate_dataset
+
+    config = DatasetConfig(
+        resolution=(64, 48),
+        duration_s=0.2,
+        splits={
+            "train": [{"seq": "a", "profile": "city", "seed": 1}],
+            "val": [{"seq": "b", "profile": "dynamic", "seed": 2}],
+        },
+    )
+    assert len(generate_dataset(tmp_path / "one", config, progress=False)) == 2
+    assert len(generate_dataset(tmp_path / "two", config, progress=False, jobs=2)) == 2
+    for rel in ("train/a/events/left/events.h5", "val/b/events/left/events.h5"):
+        assert (tmp_path / "one" / rel).read_bytes() == (tmp_path / "two" / rel).read_bytes()
+    assert generate_dataset(tmp_path / "two", config, progress=False, jobs=2) == []  # complete
+    bad = DatasetConfig(splits={"test": [{"seq": "c", "profile": "moon"}]})
+    with pytest.raises(ConfigError, match="unknown profile 'moon'"):
+        generate_dataset(tmp_path / "bad", bad, progress=False, jobs=2)
+    assert not (tmp_path / "bad" / "test").exists()

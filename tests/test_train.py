@@ -85,6 +85,10 @@ def test_segmentation_stage_learns_masks(tiny_checkpoint):
     ckpt = load_checkpoint(tiny_checkpoint)
     assert set(ckpt["nets"]) == {"depth", "pose", "flow", "segmentation"}
     assert ckpt["stage"] == "segmentation" and "val_iou" in ckpt["metrics"]
+    # the stored threshold is the one that scored best on the validation windows
+    m = ckpt["metrics"]
+    assert ckpt["mask_threshold"] == m["val_threshold"] and 0 < m["val_threshold"] < 1
+    assert m["val_iou"] >= m["val_iou_at_half"]
 
 
 def test_bad_configs(tiny_data, tmp_path):

@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
 from pathlib import Path
 
 from pydantic import field_validator
@@ -62,33 +64,66 @@ class DatasetConfig(Config):
 
 
 def generate_dataset(
-    out: Path, config: DatasetConfig, overwrite: bool = False, progress: bool = True
+    out: Path,
+    config: DatasetConfig,
+    overwrite: bool = False,
+    progress: bool = True,
+    jobs: int = 1,
 ) -> list[Path]:
-    """Generate every missing sequence of `config` under `out`; returns the written folders."""
+    """Generate every missing sequence of `config` under `out` (`jobs` sequences at a time, one
+    process each); returns the written folders."""
+    from evmoseg.sim.config import load_profile
+
+    specs = [(split, spec) for split, specs in config.splits.items() for spec in specs]
+    if not specs:
+        raise ConfigError("dataset config lists no sequences")
+    for _, spec in specs:  # fail on a bad profile before any work
+        load_profile(spec.profile, spec.overrides)
+    todo = []
+    for split, spec in specs:
+        if (out / split / spec.seq).is_dir() and not overwrite:
+            log.info("%s: complete, skipped", out / split / spec.seq)
+        else:
+            todo.append((split, spec))
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=len(todo), desc="sequences", unit="seq", disable=not progress)
+    if jobs <= 1 or len(todo) <= 1:
+        written = []
+        for split, spec in todo:
+            written.append(_generate_one(out, config, split, spec, progress))
+            bar.update()
+        return written
+    # one sequence per process: the simulator is single-threaded numpy
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(_generate_one, out, config, s, p, False) for s, p in todo]
+        for future in as_completed(futures):
+            future.result()  # re-raise the first failure
+            bar.update()
+    return [out / split / spec.seq for split, spec in todo]
+
+
+def _generate_one(
+    out: Path, config: DatasetConfig, split: str, spec: SequenceSpec, progress: bool
+) -> Path:
+    """Write one sequence in a staging folder, renamed to OUT/split/seq once complete."""
     from evmoseg.sim.config import load_profile
     from evmoseg.sim.generate import generate_sequence
     from evmoseg.sim.output import staged_directory
 
-    jobs = [(split, spec) for split, specs in config.splits.items() for spec in specs]
-    if not jobs:
-        raise ConfigError("dataset config lists no sequences")
-    profiles = {spec.seq: load_profile(spec.profile, spec.overrides) for _, spec in jobs}
-    written = []
-    out.mkdir(parents=True, exist_ok=True)
-    for split, spec in tqdm(jobs, desc="sequences", unit="seq", disable=not progress):
-        final = out / split / spec.seq
-        if final.is_dir() and not overwrite:
-            log.info("%s: complete, skipped", final)
-            continue
-        duration = spec.duration_s or config.duration_s
-        with staged_directory(final, overwrite=True) as tmp:
-            generate_sequence(
-                tmp, profiles[spec.seq], duration, config.resolution, spec.seed, progress=progress
-            )
-            # which dataset entry made this sequence, next to the resolved sim config
-            save_config(config.model_copy(update={"splits": {split: [spec]}}), tmp / "dataset.yaml")
-        written.append(final)
-    return written
+    final = out / split / spec.seq
+    duration = spec.duration_s or config.duration_s
+    with staged_directory(final, overwrite=True) as tmp:
+        generate_sequence(
+            tmp,
+            load_profile(spec.profile, spec.overrides),
+            duration,
+            config.resolution,
+            spec.seed,
+            progress=progress,
+        )
+        # which dataset entry made this sequence, next to the resolved sim config
+        save_config(config.model_copy(update={"splits": {split: [spec]}}), tmp / "dataset.yaml")
+    return final
 
 
 DEFAULT_DATASET_CONFIG = CONFIG_DIR / "sim" / "dataset.yaml"
@@ -119,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", required=True, help="data root")
     parser.add_argument("--overwrite", action="store_true", help="regenerate complete sequences")
+    parser.add_argument("--jobs", type=int, default=1, help="sequences generated in parallel")
     parser.add_argument("--no-progress", action="store_true")
     add_config_args(parser, default_config="configs/sim/dataset.yaml")
     return parser
@@ -126,7 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     config = load_config(DatasetConfig, args.config, args.overrides)
-    written = generate_dataset(Path(args.out), config, args.overwrite, not args.no_progress)
+    written = generate_dataset(
+        Path(args.out), config, args.overwrite, not args.no_progress, args.jobs
+    )
     print(f"{len(written)} sequence(s) written under {args.out}")
     return 0
 

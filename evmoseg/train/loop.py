@@ -207,11 +207,17 @@ def validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
         return _validate(cfg, nets, loader, device)
 
 
+# Candidate mask thresholds scored on the validation windows: the 10x weighted BCE moves the
+# best decision threshold above 0.5 (for an unbiased posterior, 0.5 becomes 10/11).
+MASK_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 20))
+
+
 def _validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
     modes = {k: n.training for k, n in nets.items()}
     for n in nets.values():
         n.eval()
-    total, count, acc = 0.0, 0, IoUAccumulator()
+    total, count = 0.0, 0
+    accs = {th: IoUAccumulator() for th in MASK_THRESHOLDS}
     for batch in loader:
         batch = _batch_to(batch, device)
         loss, _, prob = stage_loss(cfg, nets, batch)
@@ -220,21 +226,23 @@ def _validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
         if prob is not None:
             for i in range(len(prob)):
                 if bool(batch["has_mask_fwd"][i]):
-                    acc.add(
-                        (prob[i, 0] > 0.5).cpu().numpy(),
-                        (batch["mask_fwd"][i, 0] > 0.5).cpu().numpy(),
-                        batch["mask_fwd_valid"][i, 0].cpu().numpy(),
-                    )
+                    p = prob[i, 0].cpu().numpy()
+                    gt = (batch["mask_fwd"][i, 0] > 0.5).cpu().numpy()
+                    valid = batch["mask_fwd_valid"][i, 0].cpu().numpy()
+                    for th, acc in accs.items():
+                        acc.add(p >= th, gt, valid)
     for k, n in nets.items():
         n.train(modes[k])
     out = {"val_loss": total / max(count, 1)}
-    if acc.union:
-        out["val_iou"] = acc.iou
+    if accs[0.5].union:
+        best = max(MASK_THRESHOLDS, key=lambda th: accs[th].iou)
+        out.update(val_iou=accs[best].iou, val_threshold=best, val_iou_at_half=accs[0.5].iou)
     return out
 
 
 def _score(cfg: TrainConfig, metrics: dict[str, float]) -> float:
-    """Higher is better: IoU for segmentation, the negative loss otherwise."""
+    """Higher is better: IoU (at the best threshold) for segmentation, the negative loss
+    otherwise."""
     return metrics.get("val_iou", -metrics["val_loss"])
 
 
@@ -330,6 +338,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             rng=rng_state(),
             resolution=list(windows.resolution),
             metrics=metrics,
+            mask_threshold=metrics.get("val_threshold", 0.5),
         )
 
     # 4. Epochs

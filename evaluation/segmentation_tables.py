@@ -138,6 +138,12 @@ class SegmentationTables:
             line = f"Ours on {data_text(run)}; trained: {schedule_text(run.train_config)}."
             if line not in lines:
                 lines.append(line)
+        thresholds = {
+            r.row: r.summary["mask_threshold"] for r in runs if "mask_threshold" in r.summary
+        }
+        if thresholds:
+            each = ", ".join(f"{row} {t:.2f}" for row, t in sorted(thresholds.items()))
+            lines.append(f"Mask thresholds (each checkpoint's, from its validation split): {each}.")
         return " ".join(lines)
 
     def _not_run_ablation(self, dataset: str, row: str) -> str:

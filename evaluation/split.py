@@ -83,6 +83,11 @@ def score_split(
         "pose_translation_error_m": mean("translation_error_m", "pose_per_window"),
         "per_sequence": per_seq,
         "segment_config": cfg.model_dump(mode="json"),
+        "mask_threshold": (
+            cfg.mask_threshold
+            if cfg.mask_threshold is not None
+            else float(ckpt.get("mask_threshold", 0.5))
+        ),
         "train_config": ckpt.get("config"),
         "protocol": "IoU/mIoU: intersections and unions summed over all windows of the split",
     }

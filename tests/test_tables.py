@@ -36,7 +36,8 @@ SEQUENCE_TABLES = ("keypoints", "odometry_vs_lidar", "odometry_vs_gt")
 SEG_KEYS = {
     "split", "sequences", "checkpoint", "iou", "miou", "piou", "iou_per_frame_mean",
     "temporal_consistency_pred", "temporal_consistency_gt", "flow_epe", "depth_abs_rel",
-    "pose_translation_error_m", "per_sequence", "segment_config", "train_config", "protocol",
+    "pose_translation_error_m", "per_sequence", "segment_config", "mask_threshold",
+    "train_config", "protocol",
 }  # fmt: skip
 
 
@@ -78,6 +79,7 @@ def write_summary(
         "pose_translation_error_m": 0.5,
         "per_sequence": per_seq,
         "segment_config": SegmentConfig(save_depth_flow=True).model_dump(mode="json"),
+        "mask_threshold": 0.85,
         "train_config": cfg.model_dump(mode="json"),
         "protocol": "IoU/mIoU: intersections and unions summed over all windows of the split",
     }
@@ -229,6 +231,7 @@ def test_numbers_appear_and_absent_data_says_not_run(full_results):
     assert "| EV-IMO w/ ECN | 39.95 | not run: needs DSEC + DSEC-MOTS | 35.60 (67.80) |" in t1
     assert "| Ours | 52.86 | not run: needs DSEC + DSEC-MOTS | 33.40 (66.70) |" in t1
     assert "4 epochs" in t1 and "synthetic" in t1
+    assert "validation split): evimo 0.85, evimo_ecn 0.85, mc_of_tam 0.85." in t1
     t4 = section(md, "Table 4:")
     assert "| x |  |  | 51.48 (75.46) | not run: needs DSEC + DSEC-MOTS | 67.68 (82.57) " in t4
     assert "| not run: needs EV-IMO | 31.20 (65.60) |" in t4

@@ -47,11 +47,14 @@ bench: setup
 	$(PY) benchmarks/odometry_backend.py
 
 # The lite model on the synthetic splits: generate the data (resumable), then the three stages.
+# The first two stages are independent: one core each (faster than two threads each in turn).
+LITE := configs/train/lite
 train-lite: setup
-	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml
-	$(PY) -m evmoseg.train --config configs/train/lite/motion_compensation.yaml
-	$(PY) -m evmoseg.train --config configs/train/lite/optical_flow.yaml
-	$(PY) -m evmoseg.train --config configs/train/lite/segmentation.yaml
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
+	OMP_NUM_THREADS=1 $(PY) -m evmoseg.train --config $(LITE)/motion_compensation.yaml --no-progress & mc=$$!; \
+	OMP_NUM_THREADS=1 $(PY) -m evmoseg.train --config $(LITE)/optical_flow.yaml --no-progress & of=$$!; \
+	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
+	$(PY) -m evmoseg.train --config $(LITE)/segmentation.yaml
 
 # The paper's table 4 and the EV-IMO-style rows of table 1 (needs the lite stages above): train
 # each row with the short schedule of configs/ablation/lite.yaml and score it (out/ablation).
@@ -63,7 +66,7 @@ ablation-lite: setup
 TEST_SEQS := synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00
 ODOMETRY_SEQS := synth_city_odo_00 synth_suburb_odo_00 synth_dynamic_odo_00
 results-lite: setup
-	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
 	$(PY) -m evaluation.split --split test --checkpoint checkpoints/evmoseg-lite-synthetic.pt --out out/segmentation/lite
 	for s in $(TEST_SEQS); do \
 	  for app in keypoints ground odometry; do \

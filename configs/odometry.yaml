@@ -34,15 +34,15 @@ events:
   results: null             # folder holding S/segmentation/odometry_events.txt (null: masks.results or --out)
   segment: true             # segment with the checkpoint when no finished folder exists
 graph:                      # GTSAM; sigmas are rotation (rad) x y z, then translation (m) x y z per 100 ms
-  # lidar / events sigmas: per-window error std against GT measured on the validation split
+  # lidar / events sigmas: per-window RMS error against GT measured on the validation split
   # (synth_city_val_00, synth_dynamic_val_00; camRect0 axes x right, y down, z forward); the
-  # shipped pose net is mostly BIASED (mean error ~0.6 m forward, ~0.02 rad yaw per window), which
-  # the bias test below catches
+  # shipped pose net: rot 0.001 rad, trans 0.014 0.022 0.119 m, biased forward (mean 0.09 m per
+  # window: its scale), which the bias test below catches
   mode: batch               # batch (Levenberg-Marquardt) | isam2
   lidar: auto               # auto (masked when masks are used) | raw | masked
   prior_sigmas: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4]
   lidar_sigmas: [0.001, 0.0003, 0.001, 0.01, 0.015, 0.05]
-  events_sigmas: [0.0015, 0.0025, 0.0035, 0.003, 0.008, 0.1]
+  events_sigmas: [0.0015, 0.0025, 0.0035, 0.015, 0.022, 0.12]
   gap_sigmas: [1.0, 1.0, 1.0, 10.0, 10.0, 10.0]
   window_s: 0.1
   robust: huber             # on the event factors: huber | cauchy | none
@@ -56,7 +56,7 @@ graph:                      # GTSAM; sigmas are rotation (rad) x y z, then trans
     max_rotation_error: 0.01
     max_flagged_fraction: 0.2
     sigma_scale: 1000.0      # down-weighting of flagged motions / sources
-    max_bias_score: 10.0     # |mean whitened residual| sqrt(n) of a source; null: no bias test
+    max_bias_score: 5.0      # |mean whitened residual| sqrt(n) of a source (~N(0, 1) unbiased); null: no test
   imu:                      # IMU preintegration (gtsam ImuFactor) from the bag's IMU topic, batch mode only
     enabled: false          # the simulator mounts the IMU at the LiDAR; DSEC ships no LiDAR-IMU calibration
     T_lidar_imu: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]

@@ -69,7 +69,7 @@ class DivergenceConfig(Config):
     max_rotation_error: float = Field(1e-2, gt=0)  # |R^T R - I| (Frobenius)
     max_flagged_fraction: float = Field(0.2, ge=0, le=1)
     sigma_scale: float = Field(1000.0, ge=1)
-    max_bias_score: float | None = Field(10.0, gt=0)
+    max_bias_score: float | None = Field(5.0, gt=0)
 
 
 class ImuConfig(Config):
@@ -118,7 +118,7 @@ class PoseGraphConfig(Config):
     prior_sigmas: Sigmas = (1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
     # per-window error std against GT on the validation split (configs/odometry.yaml)
     lidar_sigmas: Sigmas = (0.001, 0.0003, 0.001, 0.01, 0.015, 0.05)
-    events_sigmas: Sigmas = (0.0015, 0.0025, 0.0035, 0.003, 0.008, 0.1)
+    events_sigmas: Sigmas = (0.0015, 0.0025, 0.0035, 0.015, 0.022, 0.12)
     gap_sigmas: Sigmas = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)  # a window no source measured
     window_s: float = Field(0.1, gt=0)
     robust: Literal["huber", "cauchy", "none"] = "huber"

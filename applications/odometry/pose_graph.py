@@ -326,7 +326,7 @@ def fuse_motions(
     max_rotation_error: float = 1e-2,
     max_flagged_fraction: float = 0.2,
     sigma_scale: float = 1000.0,
-    max_bias_score: float | None = 10.0,
+    max_bias_score: float | None = 5.0,
     marginals: bool = True,
     max_iterations: int = 100,
     extra=None,

@@ -4,11 +4,8 @@
 # Run with: python -m evaluation.ablation (or make ablation-lite)
 base: configs/train/lite/segmentation.yaml
 schedule:
-  - optim.epochs=3
+  - optim.epochs=2
   - optim.augment_off_last_epochs=1
-  - optim.schedule=cosine
-  - optim.min_lr=0.00001
-  - data.windows.augment.scale=[0.9,1.2]
 split: test
 train_dir: out/train/lite/ablation
 rows:

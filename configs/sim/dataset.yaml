@@ -7,11 +7,19 @@ splits:
     - {seq: synth_city_00, profile: city, seed: 100}
     - {seq: synth_city_01, profile: city, seed: 101}
     - {seq: synth_city_02, profile: city, seed: 102}
+    - {seq: synth_city_03, profile: city, seed: 103}
+    - {seq: synth_city_04, profile: city, seed: 104}
+    - {seq: synth_city_05, profile: city, seed: 105}
     - {seq: synth_suburb_00, profile: suburb, seed: 110}
     - {seq: synth_suburb_01, profile: suburb, seed: 111}
+    - {seq: synth_suburb_02, profile: suburb, seed: 112}
+    - {seq: synth_suburb_03, profile: suburb, seed: 113}
     - {seq: synth_dynamic_00, profile: dynamic, seed: 120}
     - {seq: synth_dynamic_01, profile: dynamic, seed: 121}
     - {seq: synth_dynamic_02, profile: dynamic, seed: 122}
+    - {seq: synth_dynamic_03, profile: dynamic, seed: 123}
+    - {seq: synth_dynamic_04, profile: dynamic, seed: 124}
+    - {seq: synth_dynamic_05, profile: dynamic, seed: 125}
   val:
     - {seq: synth_city_val_00, profile: city, seed: 200}
     - {seq: synth_dynamic_val_00, profile: dynamic, seed: 220}

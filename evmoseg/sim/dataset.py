@@ -86,25 +86,25 @@ def generate_dataset(
         else:
             todo.append((split, spec))
     out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(total=len(todo), desc="sequences", unit="seq", disable=not progress)
-    if jobs <= 1 or len(todo) <= 1:
-        written = []
-        for split, spec in todo:
-            written.append(_generate_one(out, config, split, spec, progress))
-            bar.update()
-        return written
-    # one sequence per process: the simulator is single-threaded numpy
-    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(_generate_one, out, config, s, p, False) for s, p in todo]
-        for future in as_completed(futures):
-            future.result()  # re-raise the first failure
-            bar.update()
+    with tqdm(total=len(todo), desc="sequences", unit="seq", disable=not progress) as bar:
+        if jobs <= 1 or len(todo) <= 1:
+            for split, spec in todo:
+                _generate_one(out, config, split, spec, progress)
+                bar.update()
+        else:
+            # one sequence per process: much of the simulator is Python holding the GIL, so
+            # processes use the cores that its threaded parts (shading, ray casts) leave idle
+            with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+                futures = [pool.submit(_generate_one, out, config, s, p, False) for s, p in todo]
+                for future in as_completed(futures):
+                    future.result()  # re-raise the first failure
+                    bar.update()
     return [out / split / spec.seq for split, spec in todo]
 
 
 def _generate_one(
     out: Path, config: DatasetConfig, split: str, spec: SequenceSpec, progress: bool
-) -> Path:
+) -> None:
     """Write one sequence in a staging folder, renamed to OUT/split/seq once complete."""
     from evmoseg.sim.config import load_profile
     from evmoseg.sim.generate import generate_sequence
@@ -123,7 +123,6 @@ def _generate_one(
         )
         # which dataset entry made this sequence, next to the resolved sim config
         save_config(config.model_copy(update={"splits": {split: [spec]}}), tmp / "dataset.yaml")
-    return final
 
 
 DEFAULT_DATASET_CONFIG = CONFIG_DIR / "sim" / "dataset.yaml"

@@ -208,8 +208,9 @@ def validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
 
 
 # Candidate mask thresholds scored on the validation windows: the 10x weighted BCE moves the
-# best decision threshold above 0.5 (for an unbiased posterior, 0.5 becomes 10/11).
-MASK_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 20))
+# best decision threshold above 0.5 (for an unbiased posterior, 0.5 becomes 10/11), finer steps
+# near 1 where the synthetic models' best lies.
+MASK_THRESHOLDS = (*(round(0.05 * k, 2) for k in range(1, 20)), 0.97, 0.98, 0.99)
 
 
 def _validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:

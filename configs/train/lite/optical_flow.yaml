@@ -7,7 +7,7 @@ model:
   decoder_channels: [64, 32, 16]
   pose_translation_scale: 1.0  # metres per unit of the pose head (rotation keeps 0.01)
 data:
-  train: [synth_city_00, synth_city_01, synth_city_02, synth_suburb_00, synth_suburb_01, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02]
+  train: [synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05]
   val: [synth_city_val_00, synth_dynamic_val_00]
   windows:
     resolution: [160, 120]
@@ -15,9 +15,11 @@ data:
   num_workers: 1
 optim:
   lr: 0.0003
-  epochs: 4
+  epochs: 6
   batch_size: 8
   augment_off_last_epochs: 1
+  schedule: cosine
+  min_lr: 0.00001
 init: []
 out_dir: out/train/lite/optical_flow
 checkpoint_every_steps: 50

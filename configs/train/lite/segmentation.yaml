@@ -7,17 +7,19 @@ model:
   decoder_channels: [64, 32, 16]
   pose_translation_scale: 1.0  # metres per unit of the pose head (rotation keeps 0.01)
 data:
-  train: [synth_city_00, synth_city_01, synth_city_02, synth_suburb_00, synth_suburb_01, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02]
+  train: [synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05]
   val: [synth_city_val_00, synth_dynamic_val_00]
   windows:
     resolution: [160, 120]
-    augment: {enabled: true, scale: [0.8, 1.25], crop: [128, 96], hflip: 0.5}
+    augment: {enabled: true, scale: [0.9, 1.2], crop: [128, 96], hflip: 0.5}
   num_workers: 1
 optim:
   lr: 0.0003
-  epochs: 16
+  epochs: 8
   batch_size: 8
-  augment_off_last_epochs: 1
+  augment_off_last_epochs: 2
+  schedule: cosine
+  min_lr: 0.00001
 init: [out/train/lite/motion_compensation/best.pt, out/train/lite/optical_flow/best.pt]
 out_dir: out/train/lite/segmentation
 checkpoint_every_steps: 50

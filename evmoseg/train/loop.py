@@ -236,7 +236,8 @@ def _validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
         n.train(modes[k])
     out = {"val_loss": total / max(count, 1)}
     if accs[0.5].union:
-        best = max(MASK_THRESHOLDS, key=lambda th: accs[th].iou)
+        # a threshold that leaves no moving pixel where the GT has none scores no IoU (NaN)
+        best = max(MASK_THRESHOLDS, key=lambda th: accs[th].iou if accs[th].union else -1.0)
         out.update(val_iou=accs[best].iou, val_threshold=best, val_iou_at_half=accs[0.5].iou)
     return out
 

@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from evmoseg.checkpoint import load_checkpoint
+from evmoseg.checkpoint import checkpoint_mask_threshold, load_checkpoint
 from evmoseg.cli import main_entry
 from evmoseg.io import atomic_open
 from evmoseg.models import ModelConfig, build_networks, count_parameters
@@ -48,7 +48,7 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
     ]
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
     tam = "on" if model.tam else "off"
-    threshold = float(ckpt.get("mask_threshold", 0.5))
+    threshold = checkpoint_mask_threshold(ckpt)
     val = ckpt.get("metrics") or {}
     if "val_threshold" in val:
         calibration = (

@@ -18,7 +18,7 @@ import numpy as np
 
 from evaluation.motion import score_motion
 from evaluation.segmentation import score_sequence, window_length_us
-from evmoseg.checkpoint import load_checkpoint
+from evmoseg.checkpoint import checkpoint_mask_threshold, load_checkpoint
 from evmoseg.cli import main_entry
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open
@@ -83,11 +83,9 @@ def score_split(
         "pose_translation_error_m": mean("translation_error_m", "pose_per_window"),
         "per_sequence": per_seq,
         "segment_config": cfg.model_dump(mode="json"),
-        "mask_threshold": (
-            cfg.mask_threshold
-            if cfg.mask_threshold is not None
-            else float(ckpt.get("mask_threshold", 0.5))
-        ),
+        "mask_threshold": checkpoint_mask_threshold(ckpt)
+        if cfg.mask_threshold is None
+        else cfg.mask_threshold,
         "train_config": ckpt.get("config"),
         "protocol": "IoU/mIoU: intersections and unions summed over all windows of the split",
     }

@@ -75,6 +75,14 @@ def load_state(net: nn.Module, state: dict[str, torch.Tensor], name: str, path: 
     net.load_state_dict(state)
 
 
+DEFAULT_MASK_THRESHOLD = 0.5  # checkpoints from before the validation-calibrated threshold
+
+
+def checkpoint_mask_threshold(ckpt: dict[str, Any]) -> float:
+    """The probability at which a checkpoint's masks turn moving (its validation split's best)."""
+    return float(ckpt.get("mask_threshold", DEFAULT_MASK_THRESHOLD))
+
+
 def export_checkpoint(src: str | Path, dst: str | Path) -> Path:
     """A deployable copy of `src`: networks, model config, resolution, stage, resolved config and
     metrics; no optimizer or RNG state (they only serve resuming)."""

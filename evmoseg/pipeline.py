@@ -21,7 +21,12 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from evmoseg.checkpoint import load_checkpoint, load_state
+from evmoseg.checkpoint import (
+    DEFAULT_MASK_THRESHOLD,
+    checkpoint_mask_threshold,
+    load_checkpoint,
+    load_state,
+)
 from evmoseg.errors import EvmosegError
 from evmoseg.events.array import Events, rescale
 from evmoseg.events.frame_stack import event_frame_stack
@@ -136,7 +141,7 @@ class MotionSegmenter:
         sensor_resolution: tuple[int, int],
         model_resolution: tuple[int, int] | None = None,
         device: str | torch.device = "cpu",
-        mask_threshold: float = 0.5,
+        mask_threshold: float = DEFAULT_MASK_THRESHOLD,
     ):
         if not 0.0 < mask_threshold < 1.0:
             raise EvmosegError(f"mask_threshold must lie in (0, 1), got {mask_threshold}")
@@ -177,7 +182,7 @@ class MotionSegmenter:
             log.warning("%s: the %s network(s) were never trained", path, ", ".join(untrained))
         resolution = ckpt.get("resolution") or sensor_resolution
         if mask_threshold is None:
-            mask_threshold = float(ckpt.get("mask_threshold", 0.5))
+            mask_threshold = checkpoint_mask_threshold(ckpt)
         return cls(
             nets, cfg, K_sensor, sensor_resolution, tuple(resolution), device, mask_threshold
         )

@@ -25,6 +25,7 @@ from torch.utils.data import DataLoader, Sampler
 from tqdm import tqdm
 
 from evmoseg.checkpoint import (
+    DEFAULT_MASK_THRESHOLD,
     load_checkpoint,
     load_state,
     rng_state,
@@ -340,7 +341,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             rng=rng_state(),
             resolution=list(windows.resolution),
             metrics=metrics,
-            mask_threshold=metrics.get("val_threshold", 0.5),
+            mask_threshold=metrics.get("val_threshold", DEFAULT_MASK_THRESHOLD),
         )
 
     # 4. Epochs

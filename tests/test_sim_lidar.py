@@ -28,6 +28,7 @@ from evmoseg.sim.lidar import (
     simulate_scan,
     simulate_scans,
 )
+from evmoseg.sim.trajectory import linear_track
 from evmoseg.sim.world import Body, Material, Track, World
 
 logger = logging.getLogger(__name__)
@@ -607,3 +608,25 @@ def test_bag_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(imu_back.linear_acceleration, imu.linear_acceleration, rtol=1e-12)
     np.testing.assert_allclose(imu_back.angular_velocity, imu.angular_velocity, rtol=1e-12)
     np.testing.assert_allclose(imu_back.orientation, imu.orientation, rtol=1e-12)
+
+
+def test_actor_labelled_dynamic_only_while_it_moves() -> None:
+    """A car that stands until t = 1 s and then drives at 5 m/s: static in a sweep at 0.3 s,
+    dynamic at 2 s; one slower than World.moving_min_speed_mps stays static."""
+    car = car_body(3, linear_track(np.array([8.0, -6.0]), 0.0, 5.0, 1.0, 5.0, lambda x, y: 0 * x))
+    crawler = car_body(4, straight_track(0.2, x0=8.0, y=6.0))
+    world = World(
+        [flat_ground(), car, crawler],
+        static_track(),
+        np.eye(4),
+        T_VEHICLE_LIDAR.copy(),
+        5.0,
+        moving_min_speed_mps=0.3,
+    )
+    assert world.moving_at(0.3).tolist() == [False, False, False]
+    assert world.moving_at(2.0).tolist() == [False, True, False]
+    for t_s, label in ((0.3, LABEL_STATIC), (2.0, LABEL_DYNAMIC)):
+        sim = simulate_scan(world, t_s, EXACT, rng=0)
+        assert (sim.instance == 3).sum() > 50 and (sim.instance == 4).sum() > 50
+        assert np.all(sim.labels[sim.instance == 3] == label), t_s
+        assert np.all(sim.labels[sim.instance == 4] == LABEL_STATIC)

@@ -131,12 +131,41 @@ def test_events_in_masks_come_from_moving_objects(city):
         for k in np.unique(slot):
             t_s = (m.t_us - half + slot_us * k + slot_us // 2 - DAY_START_US) / 1e6
             r = cam.render(t_s)
-            mov = r.valid & world.moving_flags[np.maximum(r.body, 0)]
+            mov = r.valid & world.moving_at(t_s)[np.maximum(r.body, 0)]
             sel = slot == k
             moving_total += mov[yi[inside][sel], xi[inside][sel]].sum()
             inside_total += sel.sum()
     assert inside_total > 100  # moving objects produce events
     assert moving_total / inside_total >= 0.8
+
+
+def test_masks_hold_the_actors_moving_at_their_time(tmp_path):
+    """A GT mask is the instance map kept on the bodies `World.moving_at` its time (known
+    answer); here the ego stops after 1 s and the cars ahead that follow it stand, visible,
+    so they are left out of the mask."""
+    import cv2
+
+    from evmoseg.sim.street import build_world
+
+    overrides = [
+        "street.stop_prob_per_s=3.0",
+        "street.cruise_mps=[2.0, 3.0]",
+        "street.ego_speed_follower_prob=1.0",
+        "street.same_dir_per_100m=6.0",
+    ]
+    cfg = load_profile("city", overrides)
+    generate_sequence(tmp_path / "train" / "s", cfg, 2.6, RES, seed=3, progress=False)
+    seq = DsecSequence(tmp_path / "train" / "s")
+    world = build_world(cfg, cfg.warmup_s + 2.6 + 0.25, 3)
+    actors = {b.instance_id for b in world.bodies if b.moving}
+    standing = 0
+    for i, t_us in enumerate(seq.masks.timestamps_us):
+        moving = world.instance_ids[world.moving_at((t_us - DAY_START_US) / 1e6)]
+        inst = cv2.imread(str(tmp_path / f"train/s/gt/instances/{i:06d}.png"), cv2.IMREAD_UNCHANGED)
+        expected = np.where(np.isin(inst, moving), inst, 0)
+        np.testing.assert_array_equal(seq.masks.read(i).instances, expected)
+        standing += len((actors & set(np.unique(inst).tolist())) - set(moving.tolist()))
+    assert standing > 0
 
 
 def test_lidar_reprojects_onto_depth(city):

@@ -75,6 +75,9 @@ class SimConfig(Config):
     imu: ImuSimConfig = ImuSimConfig()
     warmup_s: float = 0.1
     baseline_m: float = 0.6
+    # an actor is labelled moving while faster than this over the preceding window (World)
+    moving_min_speed_mps: float = 0.3
+    moving_window_s: float = 0.1
 
     @field_validator("warmup_s")
     @classmethod

@@ -56,12 +56,15 @@ All times are microseconds in the DSEC clock of the event files (events.h5 t + t
 
 - poses.txt: TUM `t_s x y z qx qy qz qw`, T_world_camRect0 at 1 kHz (t_s = microseconds / 1e6).
 - masks/NNNNNN.png: uint16 instance id of MOVING objects per pixel (0 = static or background),
-  at every image timestamp (masks/timestamps.txt, named like images/left/rectified/).
+  at every image timestamp (masks/timestamps.txt, named like images/left/rectified/); an actor
+  is moving while it travelled faster than moving_min_speed_mps (sim_config.yaml) over the
+  preceding moving_window_s, so one standing at a stop is static.
 - instances/NNNNNN.png: uint16 instance id of every surface (0 = sky), same times as masks.
 - depth/NNNNNN.png: uint16, depth_m = value / 256 (z-depth in camRect0), 0 = sky;
   depth/timestamps.txt.
 - lidar/NNNNNN.npz: per point of scan N of lidar_imu.bag (same order): `labels` uint8
-  (0 ground, 1 static, 2 dynamic) and `instance` int32; lidar/timestamps.txt = scan stamps.
+  (0 ground, 1 static, 2 dynamic: moving as in masks, at mid-sweep) and `instance` int32;
+  lidar/timestamps.txt = scan stamps.
 - Disparity (disparity/event) and optical flow (flow/forward, flow/backward, 100 ms) use the DSEC
   encodings; flow is valid where the surface stays visible.
 """
@@ -150,7 +153,7 @@ class _SequenceWriter:
         name = self._name(t_us)
         _png(self.out / "images/left/rectified" / name, to_8bit(r.intensity))
         inst = np.where(r.valid, self.world.instance_ids[np.maximum(r.body, 0)], 0)
-        moving = r.valid & self.world.moving_flags[np.maximum(r.body, 0)]
+        moving = r.valid & self.world.moving_at(t_us / 1e6)[np.maximum(r.body, 0)]
         _png(self.out / "gt/masks" / name, np.where(moving, inst, 0).astype(np.uint16))
         _png(self.out / "gt/instances" / name, inst.astype(np.uint16))
         depth = np.where(np.isfinite(r.depth), r.depth * DEPTH_SCALE, 0)

@@ -21,7 +21,7 @@ calibrated reflectivity, float32 in [0, 255]: 255 * albedo * |cos(incidence)| (L
 fall-off because the sensor calibrates it out).
 
 Labels per point: 0 ground (the hit body's label is in GROUND_CLASSES), 1 static, 2 dynamic (the
-hit body is `moving`), plus the hit body's instance id.
+hit body is an actor moving at mid-sweep, `World.moving_at`), plus the hit body's instance id.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from pydantic import Field, model_validator
 
 from evmoseg.config import Config
 from evmoseg.data.lidar_types import US_PER_S, LidarScan
-from evmoseg.sim.world import GROUND_CLASSES, World
+from evmoseg.sim.world import World
 
 logger = logging.getLogger(__name__)
 
@@ -126,17 +126,12 @@ class SimulatedScan:
     instance: np.ndarray
 
 
-def _body_tables(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per body index: label code (B,) uint8, instance id (B,) int32, albedo (B,) float64."""
-    codes = np.array(
-        [
-            LABEL_GROUND
-            if b.label in GROUND_CLASSES
-            else (LABEL_DYNAMIC if b.moving else LABEL_STATIC)
-            for b in world.bodies
-        ],
-        np.uint8,
-    )
+def _body_tables(world: World, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per body index: label code (B,) uint8 at world time t_s, instance id (B,) int32, albedo
+    (B,) float64."""
+    codes = np.where(
+        world.is_ground, LABEL_GROUND, np.where(world.moving_at(t_s), LABEL_DYNAMIC, LABEL_STATIC)
+    ).astype(np.uint8)
     ids = np.array([b.instance_id for b in world.bodies], np.int32)
     albedo = np.array([b.material.albedo for b in world.bodies], np.float64)
     return codes, ids, albedo
@@ -199,7 +194,8 @@ def simulate_scan(
 
     col_idx, ring_idx = np.nonzero(keep)  # row-major: time order, then ring
     hit_body = body[keep]
-    codes, ids, albedo = _body_tables(world)
+    # moving or standing as at mid-sweep (World.moving_at)
+    codes, ids, albedo = _body_tables(world, t_start_s + 0.5 * config.period_us / US_PER_S)
     intensity = np.clip(255.0 * albedo[hit_body] * cos_inc[keep], 0.0, 255.0)
     scan = LidarScan(
         t_us=t_us,

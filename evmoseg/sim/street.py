@@ -134,7 +134,15 @@ class _Builder:
         ego = route_track(
             self.route, ego_s, -LANE_M, self.ground.height, suspension=(0.02, 0.015), rng=rng
         )
-        return World(self.bodies, ego, camera_mount(self.cfg), lidar_mount(), self.duration_s)
+        return World(
+            self.bodies,
+            ego,
+            camera_mount(self.cfg),
+            lidar_mount(),
+            self.duration_s,
+            moving_min_speed_mps=self.cfg.moving_min_speed_mps,
+            moving_window_s=self.cfg.moving_window_s,
+        )
 
     def _crossings(self) -> None:
         """Pick where crossing traffic passes in front of the ego; keep those spots free."""

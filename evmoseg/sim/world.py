@@ -44,8 +44,9 @@ class Track:
 class Body:
     """A rigid triangle mesh: vertices (V, 3) in the body frame, triangles (F, 3) indices.
 
-    instance_id > 0 is unique in the world; `moving` marks independently moving objects (the
-    motion-mask classes); static bodies (track None) sit at the fixed pose T_world_body `pose`.
+    instance_id > 0 is unique in the world; `moving` marks the actors (cars, pedestrians,
+    cyclists), the motion-mask classes, which count as moving while their track moves them
+    (`World.moving_at`); static bodies (track None) sit at the fixed pose T_world_body `pose`.
     """
 
     instance_id: int
@@ -66,7 +67,12 @@ class Body:
 
 @dataclass
 class World:
-    """All bodies plus the ego vehicle's track and its sensor mounts (T_vehicle_sensor, 4x4)."""
+    """All bodies plus the ego vehicle's track and its sensor mounts (T_vehicle_sensor, 4x4).
+
+    An actor is labelled moving at time t (GT masks, LiDAR labels) when its origin travelled
+    faster than `moving_min_speed_mps` on average over the preceding `moving_window_s` (one event
+    window): an actor standing at a stop is static, as nothing in the events can tell it apart.
+    """
 
     bodies: list[Body]
     ego: Track
@@ -74,6 +80,8 @@ class World:
     T_vehicle_lidar: np.ndarray
     duration_s: float
     sun_dir_world: np.ndarray = field(default_factory=lambda: _unit([0.4, 0.3, 0.85]))
+    moving_min_speed_mps: float = 0.0
+    moving_window_s: float = 0.1
 
     def __post_init__(self) -> None:
         ids = [b.instance_id for b in self.bodies]
@@ -97,6 +105,17 @@ class World:
     def T_world_lidar(self, t_s: np.ndarray) -> np.ndarray:
         """(N, 4, 4) LiDAR poses at times t_s (N,)."""
         return self.ego.poses(np.asarray(t_s, np.float64)) @ self.T_vehicle_lidar
+
+    def moving_at(self, t_s: float) -> np.ndarray:
+        """(B,) bool: the bodies moving independently at world time t_s (seconds)."""
+        flags = np.zeros(len(self.bodies), bool)
+        t = np.array([t_s - self.moving_window_s, t_s], np.float64)
+        min_travel_m = self.moving_min_speed_mps * self.moving_window_s
+        for i in self.dynamic_index:
+            if self.bodies[i].moving:
+                p = self.bodies[i].track.poses(t)[:, :3, 3]
+                flags[i] = np.linalg.norm(p[1] - p[0]) > min_travel_m
+        return flags
 
     def body_poses(self, t_s: float) -> np.ndarray:
         """(B, 4, 4) T_world_body of every body at one time."""

@@ -88,7 +88,6 @@ class World:
         if len(set(ids)) != len(ids) or min(ids, default=1) < 1:
             raise ValueError("instance ids must be unique and positive")
         self.instance_ids = np.array(ids, np.int32)
-        self.moving_flags = np.array([b.moving for b in self.bodies], bool)
         self.albedo = np.array([b.material.albedo for b in self.bodies], np.float64)
         self.is_ground = np.array([b.label in GROUND_CLASSES for b in self.bodies], bool)
         self.static_index = np.array(

@@ -15,9 +15,9 @@ data:
   num_workers: 1
 optim:
   lr: 0.0003
-  epochs: 8
+  epochs: 16
   batch_size: 8
-  augment_off_last_epochs: 2
+  augment_off_last_epochs: 3
   schedule: cosine
   min_lr: 0.00001
 init: [out/train/lite/motion_compensation/best.pt, out/train/lite/optical_flow/best.pt]

@@ -126,15 +126,11 @@ class SimulatedScan:
     instance: np.ndarray
 
 
-def _body_tables(world: World, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per body index: label code (B,) uint8 at world time t_s, instance id (B,) int32, albedo
-    (B,) float64."""
-    codes = np.where(
+def _label_codes(world: World, t_s: float) -> np.ndarray:
+    """(B,) uint8 label code of every body at world time t_s."""
+    return np.where(
         world.is_ground, LABEL_GROUND, np.where(world.moving_at(t_s), LABEL_DYNAMIC, LABEL_STATIC)
     ).astype(np.uint8)
-    ids = np.array([b.instance_id for b in world.bodies], np.int32)
-    albedo = np.array([b.material.albedo for b in world.bodies], np.float64)
-    return codes, ids, albedo
 
 
 def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -195,8 +191,8 @@ def simulate_scan(
     col_idx, ring_idx = np.nonzero(keep)  # row-major: time order, then ring
     hit_body = body[keep]
     # moving or standing as at mid-sweep (World.moving_at)
-    codes, ids, albedo = _body_tables(world, t_start_s + 0.5 * config.period_us / US_PER_S)
-    intensity = np.clip(255.0 * albedo[hit_body] * cos_inc[keep], 0.0, 255.0)
+    codes = _label_codes(world, t_start_s + 0.5 * config.period_us / US_PER_S)
+    intensity = np.clip(255.0 * world.albedo[hit_body] * cos_inc[keep], 0.0, 255.0)
     scan = LidarScan(
         t_us=t_us,
         points=rng_m[keep][:, None] * dirs_lidar[keep],
@@ -210,7 +206,7 @@ def simulate_scan(
         scan.num_points,
         1e3 * (time.perf_counter() - started),
     )
-    return SimulatedScan(scan=scan, labels=codes[hit_body], instance=ids[hit_body])
+    return SimulatedScan(scan=scan, labels=codes[hit_body], instance=world.instance_ids[hit_body])
 
 
 def simulate_scans(

@@ -15,6 +15,10 @@ dilation, timing) is kept, while a second object further away in the same compon
 A sweep lasts as long as a mask window: `dynamic_points_timed` tests each point against the
 mask of the window covering the point's own time.
 
+With `objects.radius_m` > 0, the in-view points of every object the mask covered mostly are
+removed whole (applications.object_completion): a mask that misses part of a car leaves no
+ghost of it.
+
 Example:
     cfg = DynamicFilterConfig(mode="nearest_cluster")
     moving = dynamic_points(scan.points, mask, calib.T_camRect0_lidar, calib.K_rect0, cfg)
@@ -31,6 +35,7 @@ import numpy as np
 from pydantic import Field
 
 from applications.masks import covering_mask_index
+from applications.object_completion import ObjectCompletionConfig, complete_objects
 from evmoseg.config import Config
 
 
@@ -52,7 +57,8 @@ class DynamicFilterConfig(Config):
     nearer point (vertical about one VLP-16 ring spacing); dilation_px: the mask grows by the
     pixels within this distance before points are tested (LiDAR/camera timing, sparse rows);
     window_us: the mask of the window (end - window_us, end] covering the scan (or point) time is
-    used; min_depth_m: nearer points count as out of view.
+    used; min_depth_m: nearer points count as out of view; objects: completion of partly
+    masked objects (objects.radius_m = 0: off).
     """
 
     mode: Literal["all", "nearest_cluster"] = "all"
@@ -61,18 +67,21 @@ class DynamicFilterConfig(Config):
     dilation_px: int = Field(2, ge=0)
     window_us: int = Field(100_000, gt=0)
     min_depth_m: float = Field(0.5, ge=0)
+    objects: ObjectCompletionConfig = ObjectCompletionConfig()
 
 
 @dataclass(frozen=True)
 class Projection:
     """A scan projected into camRect0.
 
+    points_lidar: (N, 3) float64 the projected points, LiDAR frame, metres;
     uv: (N, 2) float64 pixel coordinates (x right, y down; pixel centres at integers);
     depth_m: (N,) float64 z in camRect0 (NaN for non-finite points);
     in_view: (N,) bool, depth > min_depth_m and the pixel floor(uv + 0.5) inside the image;
     focal_px: (fx, fy) of the camera, to turn angles into pixels.
     """
 
+    points_lidar: np.ndarray
     uv: np.ndarray
     depth_m: np.ndarray
     in_view: np.ndarray
@@ -112,7 +121,7 @@ def project_to_camera(
     col, row = np.floor(uv[:, 0] + 0.5), np.floor(uv[:, 1] + 0.5)
     with np.errstate(invalid="ignore"):
         inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
-    return Projection(uv, depth_m, front & inside, (float(K[0, 0]), float(K[1, 1])))
+    return Projection(points_lidar, uv, depth_m, front & inside, (float(K[0, 0]), float(K[1, 1])))
 
 
 def _disc(radius_px: int) -> np.ndarray:
@@ -165,6 +174,18 @@ def dynamic_points_in(
 ) -> np.ndarray:
     """`dynamic_points` for an existing projection; resolution (W, H), when given, must match
     the (H, W) mask (ValueError naming both shapes otherwise)."""
+    moving = _mask_hits(projection, mask, cfg, resolution)
+    return complete_objects(projection.points_lidar, moving, projection.in_view, cfg.objects)
+
+
+def _mask_hits(
+    projection: Projection,
+    mask: np.ndarray,
+    cfg: DynamicFilterConfig,
+    resolution: tuple[int, int] | None,
+) -> np.ndarray:
+    """(N,) bool in-view points in the mask (mode all) or on its nearest clusters, before the
+    completion of objects."""
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ValueError(f"mask must be (H, W), got shape {mask.shape}")
@@ -242,10 +263,11 @@ def dynamic_points_timed(
     which = covering_mask_index(masks.times_us, t_point_us, cfg.window_us)  # (N,)
     for i in np.unique(which[(which >= 0) & projection.in_view]):
         part = Projection(
+            projection.points_lidar,
             projection.uv,
             projection.depth_m,
             projection.in_view & (which == i),
             projection.focal_px,
         )
-        moving |= dynamic_points_in(part, masks.read(int(i)), cfg, resolution)
-    return moving
+        moving |= _mask_hits(part, masks.read(int(i)), cfg, resolution)
+    return complete_objects(projection.points_lidar, moving, projection.in_view, cfg.objects)

@@ -17,6 +17,11 @@ filter:                     # applications.lidar_filter.DynamicFilterConfig
   dilation_px: 1            # grow the mask (timing, sparse rings)
   window_us: 100000         # a point uses the mask of the window (end - window_us, end] covering it
   min_depth_m: 0.5          # nearer points are out of the camera's view
+  objects:                  # applications.object_completion: partly masked objects go whole
+    radius_m: 0.6           # points closer than this are one object (0: off)
+    min_seed_fraction: 0.5  # ... removed whole when at least this fraction of it was masked
+    clearance_m: 0.3        # only points this far above the local ground are clustered
+    ground_cell_m: 1.0      # x-y cell of the local ground (lowest point within one cell)
 segmentation:
   backend: patchworkpp      # patchworkpp | ransac
   sensor_height_m: null     # null: camera mount height (sim_config.yaml) + calibration, else a plane fit

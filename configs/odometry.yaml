@@ -16,6 +16,11 @@ dynamic_filter:             # applications.lidar_filter.DynamicFilterConfig
   dilation_px: 2            # grow the mask (LiDAR/camera timing, sparse rows)
   window_us: 100000         # the mask of the window (end - 100 ms, end] covering the view's sweep time
   min_depth_m: 0.5
+  objects:                  # applications.object_completion: partly masked objects go whole
+    radius_m: 0.6           # points closer than this are one object (0: off)
+    min_seed_fraction: 0.5  # ... removed whole when at least this fraction of it was masked
+    clearance_m: 0.3        # only points this far above the local ground are clustered
+    ground_cell_m: 1.0
 lidar:                      # KISS-ICP (Python API)
   path: null                # null: the recording's lidar_imu.bag
   voxel_size_m: 1.0

@@ -134,6 +134,33 @@ def test_segment_resume_and_score(tiny_data, tiny_checkpoint, tmp_path):
     assert motion["pose_per_window"]["windows"] == 6
 
 
+def test_segment_with_oracles(tiny_data, tiny_checkpoint, tmp_path, caplog):
+    """GT depth + pose and GT flow replace the predictions where the GT exists; the window that
+    ends with the recording has no disparity, keeps the predictions and is warned about; a
+    sequence without GT poses is a DataError before anything runs."""
+    import shutil
+
+    from evmoseg.data.ground_truth import ground_truth
+    from evmoseg.segment import read_windows
+
+    seq = open_sequence(tiny_data, "va")
+    cfg = SegmentConfig(oracle_motion=True, oracle_flow=True)
+    with caplog.at_level("WARNING", logger="evmoseg.segment"):
+        seg = segment_sequence(seq, tiny_checkpoint, tmp_path, cfg, progress=False)
+    rows = read_windows(seg / "windows.csv")
+    assert len(rows) == 6 and (seg / "done.json").is_file()
+    gt = ground_truth(seq)
+    for t0, t1, T in rows[:-1]:
+        np.testing.assert_allclose(T, gt.motion(t0, t1, 5000), atol=1e-5)
+    assert gt.depth(rows[-1][1], 5000) is None
+    assert f"window ending {rows[-1][1]} us" in caplog.text
+    root = tmp_path / "no_poses"
+    shutil.copytree(tiny_data / "val" / "va", root / "val" / "va")
+    (root / "val" / "va" / "gt" / "poses.txt").unlink()
+    with pytest.raises(DataError, match="oracle_motion: no GT pose"):
+        segment_sequence(open_sequence(root, "va"), tiny_checkpoint, tmp_path, cfg, progress=False)
+
+
 def test_segment_starts_over_for_another_checkpoint_or_config(tiny_data, tiny_checkpoint, tmp_path):
     seq = open_sequence(tiny_data, "va")
     seg = segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(), progress=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -159,3 +160,23 @@ def test_export_strips_training_state(tiny_checkpoint, tmp_path):
     assert "optimizer" not in ckpt and "rng" not in ckpt
     assert same_weights(ckpt["nets"], load_checkpoint(tiny_checkpoint)["nets"])
     assert out.stat().st_size < tiny_checkpoint.stat().st_size
+
+
+def test_bf16_training_runs_and_keeps_float32_weights(tiny_data, tiny_checkpoint, tmp_path):
+    """precision bf16: the segmentation stage trains under autocast to a finite validation
+    score, and the checkpoint's weights stay float32 (inference runs them as trained)."""
+    cfg = tiny_train_config(
+        tiny_data,
+        tmp_path,
+        "segmentation",
+        "optim.max_steps=2",
+        "precision=bf16",
+        f"init=[{tiny_checkpoint}]",
+    )
+    result = train(cfg, progress=False)
+    ckpt = load_checkpoint(result.best)
+    assert math.isfinite(ckpt["metrics"]["val_iou"])
+    weights = ckpt["nets"]["segmentation"]
+    assert all(v.dtype == torch.float32 for v in weights.values() if v.is_floating_point())
+    with pytest.raises(ConfigError, match="precision"):
+        tiny_train_config(tiny_data, tmp_path, "segmentation", "precision=fp16")

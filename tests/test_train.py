@@ -180,3 +180,29 @@ def test_bf16_training_runs_and_keeps_float32_weights(tiny_data, tiny_checkpoint
     assert all(v.dtype == torch.float32 for v in weights.values() if v.is_floating_point())
     with pytest.raises(ConfigError, match="precision"):
         tiny_train_config(tiny_data, tmp_path, "segmentation", "precision=fp16")
+
+
+@pytest.mark.parametrize("stage", ["motion_compensation", "optical_flow", "segmentation"])
+def test_stages_load_only_the_ground_truth_they_use(tiny_data, tiny_checkpoint, tmp_path, stage):
+    """A batch with only the stage's ground-truth kinds gives the same loss as one with all of
+    them (the loader skips decoding the rest), and the skipped kinds come as absent."""
+    from evmoseg.data.windows_dataset import ALL_GROUND_TRUTH
+    from evmoseg.train.stages import stage_ground_truth
+
+    init = [f"init=[{tiny_checkpoint}]"] if stage == "segmentation" else []
+    cfg = tiny_train_config(tiny_data, tmp_path, stage, *init)
+    nets, _, _ = build_nets(cfg)
+    needs = stage_ground_truth(stage, cfg.model)
+    assert needs < ALL_GROUND_TRUTH
+    windows = cfg.data.windows.model_copy(update={"history": 1})
+    seqs = resolve_sequences(tiny_data, ["ta"])
+    losses = []
+    for kinds in (ALL_GROUND_TRUTH, needs):
+        ds = WindowDataset(seqs, windows, ground_truth=kinds)
+        batch = next(iter(DataLoader(torch.utils.data.Subset(ds, [2, 3]), batch_size=2)))
+        torch.manual_seed(0)
+        losses.append(float(stage_loss(cfg, nets, batch)[0].detach()))
+    assert losses[0] == pytest.approx(losses[1], rel=1e-6)
+    assert not batch["has_pose"].any() and ("flow" in needs) == bool(batch["has_flow_bwd"].all())
+    with pytest.raises(ValueError, match="unknown ground-truth kinds"):
+        WindowDataset(seqs, windows, ground_truth=frozenset(("images",)))

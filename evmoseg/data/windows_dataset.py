@@ -13,6 +13,9 @@ EV-IMO family), at the model's input resolution; the ground truth comes through
   prev_stacks: (history, Nb, H, W) stacks of the previous windows, oldest first (zeros before
   the recording starts, has_prev (history,) says which are real); baseline_m: stereo baseline
   has_*: bool flags for each optional ground truth, t0_us / t1_us, seq index.
+`ground_truth` names the kinds read (image, depth, flow, mask, pose; default all): a training
+stage asks only for those its loss uses, the others come as absent (has_* False, zeros), which
+saves the decoding of PNGs no loss reads.
 Windows start at the first event every stride (`anchor: start`), or end at every mask time
 (`anchor: masks`, e.g. EV-IMO, whose GT frames come at their own rate).
 Events are binned directly at the target resolution (coordinates scaled), so no event is lost
@@ -67,6 +70,10 @@ class WindowDataConfig(Config):
     augment: AugmentConfig = AugmentConfig(enabled=False)
 
 
+GroundTruthKind = Literal["image", "depth", "flow", "mask", "pose"]
+ALL_GROUND_TRUTH: frozenset[GroundTruthKind] = frozenset(("image", "depth", "flow", "mask", "pose"))
+
+
 @dataclass
 class _Window:
     seq: int
@@ -83,8 +90,13 @@ class WindowDataset(Dataset):
         config: WindowDataConfig,
         seed: int = 0,
         masks: MaskConfig | None = None,
+        ground_truth: frozenset[GroundTruthKind] = ALL_GROUND_TRUTH,
     ):
+        unknown = set(ground_truth) - ALL_GROUND_TRUTH
+        if unknown:
+            raise ValueError(f"unknown ground-truth kinds {sorted(unknown)}")
         self.config, self.seed, self.epoch = config, seed, 0
+        self.load = frozenset(ground_truth)
         self.masks = masks or MaskConfig()
         self.tol = config.time_tolerance_us
         # the training loop switches augmentation off for the last epochs
@@ -206,18 +218,19 @@ class WindowDataset(Dataset):
             "seq": torch.tensor(win.seq),
         }
         zeros1 = np.zeros((1, h, w), np.float32)
+        load = self.load
         for name, t in (("image_bwd", t0), ("image_fwd", t1)):
-            img = gt.gray(t, tol)
+            img = gt.gray(t, tol) if "image" in load else None
             img = None if img is None else self._image_like(img, tf, cv2.INTER_LINEAR)
             sample[f"has_{name}"] = torch.tensor(img is not None)
             sample[name] = torch.from_numpy(zeros1 if img is None else img[None])
         for name, t in (("depth_bwd", t0), ("depth_fwd", t1)):
-            d = gt.depth(t, tol)
+            d = gt.depth(t, tol) if "depth" in load else None
             d = None if d is None else self._image_like(d, tf, cv2.INTER_NEAREST)
             sample[f"has_{name}"] = torch.tensor(d is not None)
             sample[name] = torch.from_numpy(zeros1 if d is None else d[None])
         for name, ta, tb in (("flow_fwd", t0, t1), ("flow_bwd", t1, t0)):
-            f = gt.flow(ta, tb, tol)
+            f = gt.flow(ta, tb, tol) if "flow" in load else None
             f = None if f is None else self._flow(*f, tf)
             sample[f"has_{name}"] = torch.tensor(f is not None)
             flow = np.zeros((2, h, w), np.float32) if f is None else f[0].transpose(2, 0, 1)
@@ -225,7 +238,7 @@ class WindowDataset(Dataset):
             sample[name] = torch.from_numpy(np.ascontiguousarray(flow))
             sample[f"{name}_valid"] = torch.from_numpy(valid)
         for name, t in (("mask_bwd", t0), ("mask_fwd", t1)):
-            m = gt.mask(t, tol)
+            m = gt.mask(t, tol) if "mask" in load else None
             sample[f"has_{name}"] = torch.tensor(m is not None)
             moving = valid = None
             if m is not None:
@@ -237,7 +250,7 @@ class WindowDataset(Dataset):
             sample[f"{name}_valid"] = torch.from_numpy(
                 np.zeros((1, h, w), bool) if m is None else (valid > 0)[None]
             )
-        T = gt.motion(t0, t1, tol)
+        T = gt.motion(t0, t1, tol) if "pose" in load else None
         sample["has_pose"] = torch.tensor(T is not None)
         T = torch.from_numpy(np.eye(4) if T is None else T)
         # a mirrored image is the view of a mirrored world

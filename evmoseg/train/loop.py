@@ -39,7 +39,12 @@ from evmoseg.errors import ConfigError, DataError, EvmosegError
 from evmoseg.metrics import IoUAccumulator
 from evmoseg.models import build_networks, count_parameters
 from evmoseg.train.config import TRAINED_NETS, OptimConfig, TrainConfig
-from evmoseg.train.stages import motion_compensation_step, optical_flow_step, segmentation_step
+from evmoseg.train.stages import (
+    motion_compensation_step,
+    optical_flow_step,
+    segmentation_step,
+    stage_ground_truth,
+)
 
 log = logging.getLogger(__name__)
 
@@ -279,7 +284,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     if cfg.stage == "segmentation" and cfg.model.tam and windows.history == 0:
         windows = windows.model_copy(update={"history": cfg.model.tam_memory})
     train_seqs = resolve_sequences(root, cfg.data.train)
-    train_ds = WindowDataset(train_seqs, windows, seed=cfg.seed, masks=cfg.data.masks)
+    needs = stage_ground_truth(cfg.stage, cfg.model)
+    train_ds = WindowDataset(train_seqs, windows, cfg.seed, cfg.data.masks, needs)
     sampler = EpochSampler(len(train_ds), cfg.seed, rank, world)
     loader_kw = {"batch_size": cfg.optim.batch_size, "num_workers": cfg.data.num_workers}
     # the loader's own generator: creating an iterator must not draw from the global RNG (which
@@ -294,7 +300,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             update={"augment": windows.augment.model_copy(update={"enabled": False})}
         )
         val_seqs = resolve_sequences(root, cfg.data.val)
-        val_ds = WindowDataset(val_seqs, val_windows, seed=cfg.seed, masks=cfg.data.masks)
+        val_ds = WindowDataset(val_seqs, val_windows, cfg.seed, cfg.data.masks, needs)
         val_loader = DataLoader(
             val_ds, shuffle=False, generator=torch.Generator().manual_seed(cfg.seed), **loader_kw
         )

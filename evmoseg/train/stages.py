@@ -25,6 +25,20 @@ from evmoseg.pipeline import predict_window
 from evmoseg.train.config import LossConfig
 
 
+def stage_ground_truth(stage: str, model: ModelConfig) -> frozenset[str]:
+    """The ground-truth kinds (`WindowDataset`) the stage's loss reads; the others are not loaded.
+
+    motion_compensation: frames (photometric terms), depth and flow (supervised terms where the
+    format has them), masks (the static scene of the rigid flow); optical_flow: frames;
+    segmentation: masks, and frames for the joint EV-IMO baselines (they also learn L_MC)."""
+    if stage == "motion_compensation":
+        return frozenset(("image", "depth", "flow", "mask"))
+    if stage == "optical_flow":
+        return frozenset(("image",))
+    joint = model.architecture in ("evimo", "evimo_ecn")
+    return frozenset(("mask", "image")) if joint else frozenset(("mask",))
+
+
 def _per_sample(mask: Tensor, has: Tensor) -> Tensor:
     """Pixel mask (B,1,H,W) restricted to the samples whose GT exists (has: (B,))."""
     return mask & has.view(-1, 1, 1, 1)

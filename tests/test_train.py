@@ -198,11 +198,11 @@ def test_stages_load_only_the_ground_truth_they_use(tiny_data, tiny_checkpoint, 
     seqs = resolve_sequences(tiny_data, ["ta"])
     losses = []
     for kinds in (ALL_GROUND_TRUTH, needs):
-        ds = WindowDataset(seqs, windows, ground_truth=kinds)
+        ds = WindowDataset(seqs, windows, gt_kinds=kinds)
         batch = next(iter(DataLoader(torch.utils.data.Subset(ds, [2, 3]), batch_size=2)))
         torch.manual_seed(0)
         losses.append(float(stage_loss(cfg, nets, batch)[0].detach()))
     assert losses[0] == pytest.approx(losses[1], rel=1e-6)
     assert not batch["has_pose"].any() and ("flow" in needs) == bool(batch["has_flow_bwd"].all())
     with pytest.raises(ValueError, match="unknown ground-truth kinds"):
-        WindowDataset(seqs, windows, ground_truth=frozenset(("images",)))
+        WindowDataset(seqs, windows, gt_kinds=frozenset(("images",)))

@@ -13,7 +13,7 @@ EV-IMO family), at the model's input resolution; the ground truth comes through
   prev_stacks: (history, Nb, H, W) stacks of the previous windows, oldest first (zeros before
   the recording starts, has_prev (history,) says which are real); baseline_m: stereo baseline
   has_*: bool flags for each optional ground truth, t0_us / t1_us, seq index.
-`ground_truth` names the kinds read (image, depth, flow, mask, pose; default all): a training
+`gt_kinds` names the kinds read (image, depth, flow, mask, pose; default all): a training
 stage asks only for those its loss uses, the others come as absent (has_* False, zeros), which
 saves the decoding of PNGs no loss reads.
 Windows start at the first event every stride (`anchor: start`), or end at every mask time
@@ -90,13 +90,13 @@ class WindowDataset(Dataset):
         config: WindowDataConfig,
         seed: int = 0,
         masks: MaskConfig | None = None,
-        ground_truth: frozenset[GroundTruthKind] = ALL_GROUND_TRUTH,
+        gt_kinds: frozenset[GroundTruthKind] = ALL_GROUND_TRUTH,
     ):
-        unknown = set(ground_truth) - ALL_GROUND_TRUTH
+        unknown = set(gt_kinds) - ALL_GROUND_TRUTH
         if unknown:
             raise ValueError(f"unknown ground-truth kinds {sorted(unknown)}")
         self.config, self.seed, self.epoch = config, seed, 0
-        self.load = frozenset(ground_truth)
+        self.load = frozenset(gt_kinds)
         self.masks = masks or MaskConfig()
         self.tol = config.time_tolerance_us
         # the training loop switches augmentation off for the last epochs

@@ -79,6 +79,6 @@ class TrainConfig(Config):
     checkpoint_every_steps: int = Field(200, ge=1)
     log_every_steps: int = Field(10, ge=1)
     device: str = "auto"  # auto: cuda:LOCAL_RANK when available, else cpu
-    # bf16: the training forward and loss under bfloat16 autocast (CPUs with AVX512-BF16 and
-    # GPUs run it ~1.5x faster; weights, optimiser and validation stay float32)
+    # bf16: the training forward and losses under bfloat16 autocast (1.5x faster steps on the
+    # AVX512-BF16 CPUs here); weights, optimiser and validation stay float32
     precision: Literal["fp32", "bf16"] = "fp32"

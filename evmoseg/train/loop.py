@@ -308,8 +308,6 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     if steps_per_epoch == 0:
         raise ConfigError(f"{len(train_ds)} windows give no full batch of {cfg.optim.batch_size}")
 
-    bf16 = cfg.precision == "bf16"
-
     # 3. State: fresh, or exactly where the last checkpoint left off
     epoch, step, best = 0, 0, -math.inf
     last_path, best_path = out / "last.pt", out / "best.pt"
@@ -366,7 +364,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
         sampler.set_epoch(epoch, start_batch * cfg.optim.batch_size)
         for batch in train_loader:
             batch = _batch_to(batch, device)
-            with torch.autocast(device.type, torch.bfloat16, enabled=bf16):
+            with torch.autocast(device.type, torch.bfloat16, enabled=cfg.precision == "bf16"):
                 loss, terms, _ = stage_loss(cfg, step_nets, batch)
             if not torch.isfinite(loss):
                 values = {k: float(v) for k, v in terms.items()}

@@ -1,6 +1,6 @@
 """applications.object_completion: local ground height, whole-object removal on a hand-made
 street (a partly masked car, a parked car, a wall), the off switch and bad points, and the
-filter's completion of half masks on the synthetic sequence."""
+filter's completion of cut GT masks on the synthetic sequence."""
 
 from __future__ import annotations
 
@@ -120,7 +120,7 @@ def test_off_empty_and_non_finite_points():
 
 
 @pytest.mark.skipif(not (DATA / "gt" / "lidar").is_dir(), reason=f"{DATA} not generated")
-def test_half_masks_are_completed_on_the_synthetic_sequence():
+def test_cut_masks_are_completed_on_the_synthetic_sequence():
     """GT masks cut to the left 70 % of each object's blob (a mask that misses part of the
     objects) remove < 80 % of the dynamic points in view (74 % measured); with completion 10
     points more and >= 85 % go (88 %), and <= 1 % of the static points more (0.3 %)."""
@@ -144,16 +144,16 @@ def test_half_masks_are_completed_on_the_synthetic_sequence():
         labels = np.load(DATA / "gt" / "lidar" / f"{i:06d}.npz")["labels"]
         mask = masks.covering(scan.t_us, on.window_us)
         n, blobs, boxes, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
-        half = np.zeros_like(mask)
+        cut = np.zeros_like(mask)
         for b in range(1, n):
             x, w = boxes[b, 0], boxes[b, 2]
             keep = slice(x, x + int(np.ceil(0.7 * w)))
-            half[:, keep] |= blobs[:, keep] == b
+            cut[:, keep] |= blobs[:, keep] == b
         in_view = project_to_camera(scan.points, *args, seq.resolution).in_view
         dyn, static = (labels == 2) & in_view, (labels != 2) & in_view
         dyn_in, static_in = dyn_in + dyn.sum(), static_in + static.sum()
         for k, cfg in enumerate((off, on)):
-            moving = dynamic_points(scan.points, half, *args, cfg, seq.resolution)
+            moving = dynamic_points(scan.points, cut, *args, cfg, seq.resolution)
             counts[k] += (dyn & moving).sum(), (static & moving).sum()
     removed, lost = counts[:, 0] / dyn_in, counts[:, 1] / static_in
     assert dyn_in > 100

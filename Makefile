@@ -45,6 +45,7 @@ bench: setup
 	$(PY) benchmarks/keypoint_tracker.py
 	$(PY) benchmarks/ground_segmentation.py
 	$(PY) benchmarks/odometry_backend.py
+	$(PY) benchmarks/training_step.py
 
 # The lite model on the synthetic splits: generate the data (resumable), then the three stages.
 # The first two stages are independent: one core each (faster than two threads each in turn).

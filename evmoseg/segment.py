@@ -59,24 +59,30 @@ def _chain(rows: list[tuple[int, int, np.ndarray]], start_us: int) -> tuple[np.n
     return np.array(t, np.int64), np.stack(T)
 
 
-def _oracle(seq, gt, t0: int, t1: int, segmenter, cfg: SegmentConfig):
+def _oracle(seq, gt, t0: int, t1: int, segmenter, cfg: SegmentConfig, strict: bool = False):
     """GT depth + motion and / or GT flow of the window, at the model resolution. A window
     without that GT (DSEC and the simulator write disparity every 100 ms, so the window ending
-    at the sequence end has none) keeps the predictions, with a warning; a sequence without
-    the GT for its first window is a DataError (no GT at all, most likely)."""
+    at the sequence end has none) keeps the predictions, with a warning; with `strict` (the
+    first window: a sequence without any such GT, most likely) it is a DataError."""
     import torch
 
     from evmoseg.pipeline import Oracle
 
     if not (cfg.oracle_motion or cfg.oracle_flow):
         return None
+
+    def missing(what: str) -> None:
+        if strict:
+            raise DataError(seq.path, what)
+        log.warning("%s: %s", seq.path, what)
+
     w, h = segmenter.model_resolution
     tol = cfg.oracle_tolerance_us
     oracle = Oracle()
     if cfg.oracle_motion:
         T, depth = gt.motion(t0, t1, tol), gt.depth(t1, tol)
         if T is None or depth is None:  # both or neither: GT pose, predicted depth mix scales
-            log.warning("%s: no GT pose or depth for the window ending %d us", seq.path, t1)
+            missing(f"oracle_motion: no GT pose or depth for the window ending {t1} us")
         else:
             oracle.T_t0_t1 = torch.from_numpy(T).float()[None]
             depth = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
@@ -84,23 +90,12 @@ def _oracle(seq, gt, t0: int, t1: int, segmenter, cfg: SegmentConfig):
             oracle.depth = torch.from_numpy(depth).float()[None, None]
     flow = gt.flow(t1, t0, tol) if cfg.oracle_flow else None
     if cfg.oracle_flow and flow is None:
-        log.warning("%s: no GT flow from %d to %d us (t1 -> t0)", seq.path, t1, t0)
+        missing(f"oracle_flow: no GT flow from {t1} to {t0} us (t1 -> t0)")
     if flow is not None:
         f = cv2.resize(flow[0], (w, h), interpolation=cv2.INTER_NEAREST)
         f = f * np.array([segmenter.sx, segmenter.sy], np.float32)
         oracle.flow = torch.from_numpy(f.transpose(2, 0, 1).copy()).float()[None]
     return oracle
-
-
-def _check_oracle(seq, gt, window: tuple[int, int], cfg: SegmentConfig) -> None:
-    """DataError when an oracle is asked for and the first window has no such GT."""
-    (t0, t1), tol = window, cfg.oracle_tolerance_us
-    if cfg.oracle_motion and (gt.motion(t0, t1, tol) is None or gt.depth(t1, tol) is None):
-        raise DataError(
-            seq.path, f"oracle_motion: no GT pose or depth for the window ending {t1} us"
-        )
-    if cfg.oracle_flow and gt.flow(t1, t0, tol) is None:
-        raise DataError(seq.path, f"oracle_flow: no GT flow from {t1} to {t0} us (t1 -> t0)")
 
 
 def segment_sequence(
@@ -124,7 +119,7 @@ def segment_sequence(
     windows = list(
         window_bounds(seq.start_us, seq.end_us, cfg.slicer.window_ms, cfg.slicer.stride_ms)
     )
-    _check_oracle(seq, gt, windows[0], cfg)
+    _oracle(seq, gt, *windows[0], segmenter, cfg, strict=True)  # fail before anything runs
     rows = read_windows(seg_dir / "windows.csv")
     done = len(rows)
     with atomic_open(seg_dir / "windows.csv") as f:  # drop a row cut by an interruption

@@ -35,7 +35,7 @@ def stage_ground_truth(stage: str, model: ModelConfig) -> frozenset[str]:
         return frozenset(("image", "depth", "flow", "mask"))
     if stage == "optical_flow":
         return frozenset(("image",))
-    joint = model.architecture in ("evimo", "evimo_ecn")
+    joint = model.architecture != "ours"  # the EV-IMO baselines
     return frozenset(("mask", "image")) if joint else frozenset(("mask",))
 
 

@@ -45,6 +45,11 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
             "pose-net translation error per 100 ms window (m)",
             _f(summary["pose_translation_error_m"]),
         ),
+        (
+            "pose-net rotation error on turning windows (deg; turn angle estimated / GT)",
+            f"{_f(summary.get('pose_rotation_error_deg_turning'), 2)} "
+            f"({_f(summary.get('pose_rotation_ratio_turning'), 2)})",
+        ),
     ]
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
     tam = "on" if model.tam else "off"

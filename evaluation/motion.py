@@ -5,7 +5,9 @@
 motion_metrics.json: flow EPE / 1PE / 3PE against the GT flow at the window end (t1 -> t0, the
 convention of the flow net), depth abs-rel / RMSE / delta<1.25 against the GT depth at t1
 (metric, and after median scaling), and the pose net's per-window relative error against the GT
-camera poses (translation m, rotation deg, per window), wherever the sequence's format has them.
+camera poses (translation m, rotation deg, per window; rotation also on turning and straight
+windows, and the net's translation and turn angle as fractions of the GT's), wherever the
+sequence's format has them.
 """
 
 from __future__ import annotations
@@ -26,10 +28,52 @@ from evmoseg.metrics import depth_errors, flow_errors
 from evmoseg.segment import read_windows
 
 TOLERANCE_US = 5000  # how far a GT time may be from a window end
+TURN_DEG = 0.5  # a window whose GT rotation exceeds this turns (the synthetic drives: 1-3 deg)
 
 
 def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
     return {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]} if rows else {}
+
+
+def _angle_deg(R: np.ndarray) -> np.ndarray:
+    """(N,) rotation angles in degrees of (N, 3, 3) rotation matrices."""
+    c = np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)
+    return np.degrees(np.arccos(c))
+
+
+def pose_window_errors(
+    gt_rel: np.ndarray, est_rel: np.ndarray, turn_deg: float = TURN_DEG
+) -> dict[str, float]:
+    """The pose net's per-window errors against GT, both (N, 4, 4) T_t0_t1 (metres).
+
+    Mean translation (m) and rotation (deg) error of inv(GT) @ est, and the same rotation error
+    on turning windows (GT rotation > `turn_deg`) and straight ones; the scale ratios compare
+    sums over windows: the estimated translation against the GT's, the estimated rotation angle
+    against the GT's on turning windows (< 1: the net under-turns, which dominates the drift of
+    the events-only odometry). NaN where a group has no window.
+    """
+    err = np.linalg.inv(gt_rel) @ est_rel
+    rot_err = _angle_deg(err[:, :3, :3])
+    gt_rot, est_rot = _angle_deg(gt_rel[:, :3, :3]), _angle_deg(est_rel[:, :3, :3])
+    gt_t, est_t = (np.linalg.norm(T[:, :3, 3], axis=1) for T in (gt_rel, est_rel))
+    turning = gt_rot > turn_deg
+
+    def mean(v: np.ndarray) -> float:
+        return float(v.mean()) if v.size else float("nan")
+
+    return {
+        "translation_error_m": mean(np.linalg.norm(err[:, :3, 3], axis=1)),
+        "rotation_error_deg": mean(rot_err),
+        "gt_translation_per_window_m": mean(gt_t),
+        "windows": len(err),
+        "turning_windows": int(turning.sum()),
+        "rotation_error_deg_turning": mean(rot_err[turning]),
+        "rotation_error_deg_straight": mean(rot_err[~turning]),
+        "translation_ratio": float(est_t.sum() / gt_t.sum()) if gt_t.sum() > 0 else float("nan"),
+        "rotation_ratio_turning": (
+            float(est_rot[turning].sum() / gt_rot[turning].sum()) if turning.any() else float("nan")
+        ),
+    }
 
 
 def score_motion(seq, seg_dir: Path) -> dict:
@@ -61,23 +105,11 @@ def score_motion(seq, seg_dir: Path) -> dict:
         "depth_median_scaled": _mean(depth_med_rows),
     }
     if has_pose:  # a model without a pose net: no metric
-        trans, rot, gt_trans = [], [], []
-        for t0, t1, est in windows:
-            gt_rel = gt.motion(t0, t1, TOLERANCE_US)
-            if gt_rel is None:
-                continue
-            err = np.linalg.inv(gt_rel) @ est
-            trans.append(np.linalg.norm(err[:3, 3]))
-            c = np.clip((np.trace(err[:3, :3]) - 1) / 2, -1, 1)
-            rot.append(np.degrees(np.arccos(c)))
-            gt_trans.append(np.linalg.norm(gt_rel[:3, 3]))
-        if trans:
-            result["pose_per_window"] = {
-                "translation_error_m": float(np.mean(trans)),
-                "rotation_error_deg": float(np.mean(rot)),
-                "gt_translation_per_window_m": float(np.mean(gt_trans)),
-                "windows": len(trans),
-            }
+        pairs = [(gt.motion(t0, t1, TOLERANCE_US), est) for t0, t1, est in windows]
+        pairs = [(g, e) for g, e in pairs if g is not None]
+        if pairs:
+            gt_rel, est_rel = (np.stack(v) for v in zip(*pairs, strict=True))
+            result["pose_per_window"] = pose_window_errors(gt_rel, est_rel)
     return result
 
 

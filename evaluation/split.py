@@ -81,6 +81,8 @@ def score_split(
         "flow_epe": mean("epe", "flow"),
         "depth_abs_rel": mean("abs_rel", "depth_metric"),
         "pose_translation_error_m": mean("translation_error_m", "pose_per_window"),
+        "pose_rotation_error_deg_turning": mean("rotation_error_deg_turning", "pose_per_window"),
+        "pose_rotation_ratio_turning": mean("rotation_ratio_turning", "pose_per_window"),
         "per_sequence": per_seq,
         "segment_config": cfg.model_dump(mode="json"),
         "mask_threshold": checkpoint_mask_threshold(ckpt)

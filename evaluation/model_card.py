@@ -46,7 +46,7 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
             _f(summary["pose_translation_error_m"]),
         ),
         (
-            "pose-net rotation error on turning windows (deg; turn angle estimated / GT)",
+            "pose-net rotation error in turns, deg (turn angle estimated / GT; drives that turn)",
             f"{_f(summary.get('pose_rotation_error_deg_turning'), 2)} "
             f"({_f(summary.get('pose_rotation_ratio_turning'), 2)})",
         ),

@@ -36,8 +36,8 @@ SEQUENCE_TABLES = ("keypoints", "odometry_vs_lidar", "odometry_vs_gt")
 SEG_KEYS = {
     "split", "sequences", "checkpoint", "iou", "miou", "piou", "iou_per_frame_mean",
     "temporal_consistency_pred", "temporal_consistency_gt", "flow_epe", "depth_abs_rel",
-    "pose_translation_error_m", "per_sequence", "segment_config", "mask_threshold",
-    "train_config", "protocol",
+    "pose_translation_error_m", "pose_rotation_error_deg_turning", "pose_rotation_ratio_turning",
+    "per_sequence", "segment_config", "mask_threshold", "train_config", "protocol",
 }  # fmt: skip
 
 
@@ -77,6 +77,8 @@ def write_summary(
         "flow_epe": 9.5,
         "depth_abs_rel": 0.7,
         "pose_translation_error_m": 0.5,
+        "pose_rotation_error_deg_turning": 0.8,
+        "pose_rotation_ratio_turning": 0.3,
         "per_sequence": per_seq,
         "segment_config": SegmentConfig(save_depth_flow=True).model_dump(mode="json"),
         "mask_threshold": 0.85,

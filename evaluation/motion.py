@@ -20,6 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from applications.odometry.trajectory_error import rotation_angle
 from evmoseg.cli import main_entry
 from evmoseg.data.ground_truth import ground_truth
 from evmoseg.errors import DataError
@@ -35,12 +36,6 @@ def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
     return {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]} if rows else {}
 
 
-def _angle_deg(R: np.ndarray) -> np.ndarray:
-    """(N,) rotation angles in degrees of (N, 3, 3) rotation matrices."""
-    c = np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)
-    return np.degrees(np.arccos(c))
-
-
 def pose_window_errors(
     gt_rel: np.ndarray, est_rel: np.ndarray, turn_deg: float = TURN_DEG
 ) -> dict[str, float]:
@@ -53,8 +48,9 @@ def pose_window_errors(
     the events-only odometry). NaN where a group has no window.
     """
     err = np.linalg.inv(gt_rel) @ est_rel
-    rot_err = _angle_deg(err[:, :3, :3])
-    gt_rot, est_rot = _angle_deg(gt_rel[:, :3, :3]), _angle_deg(est_rel[:, :3, :3])
+    rot_err, gt_rot, est_rot = (
+        np.degrees(rotation_angle(T[:, :3, :3])) for T in (err, gt_rel, est_rel)
+    )
     gt_t, est_t = (np.linalg.norm(T[:, :3, 3], axis=1) for T in (gt_rel, est_rel))
     turning = gt_rot > turn_deg
 

@@ -30,6 +30,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from applications.odometry.association import chain, to_pose3
+from applications.odometry.trajectory_error import rotation_angle
 
 log = logging.getLogger(__name__)
 
@@ -65,12 +66,6 @@ class MotionFlags:
 
     flagged: np.ndarray
     reasons: tuple[str, ...]
-
-
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """(...,) rotation angles in radians of rotation matrices (..., 3, 3)."""
-    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def check_motions(

@@ -32,6 +32,12 @@ SHORT_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0)  # labelled, 
 LengthsMode = Literal["auto", "standard", "short"]
 
 
+def rotation_angle(R: np.ndarray) -> np.ndarray:
+    """(...,) rotation angles in radians of rotation matrices (..., 3, 3)."""
+    cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
 def path_distances(T_world_sensor: np.ndarray) -> np.ndarray:
     """(N,) metres travelled along the trajectory (N, 4, 4) up to each pose (dist[0] = 0)."""
     steps = np.linalg.norm(np.diff(T_world_sensor[:, :3, 3], axis=0), axis=1)
@@ -106,8 +112,7 @@ def segment_errors(
     delta_est = np.linalg.inv(T_est[first]) @ T_est[last]
     E = np.linalg.inv(delta_est) @ delta_ref
     t_err = np.linalg.norm(E[:, :3, 3], axis=1) / length
-    cos = 0.5 * (np.trace(E[:, :3, :3], axis1=1, axis2=2) - 1.0)
-    r_err = np.arccos(np.clip(cos, -1.0, 1.0)) / length
+    r_err = rotation_angle(E[:, :3, :3]) / length
     return SegmentErrors(first, last, length, t_err, r_err)
 
 

@@ -20,8 +20,16 @@ splits:
     - {seq: synth_dynamic_03, profile: dynamic, seed: 123}
     - {seq: synth_dynamic_04, profile: dynamic, seed: 124}
     - {seq: synth_dynamic_05, profile: dynamic, seed: 125}
+    # city drives that turn (13-55 % of their windows), for the pose network's turns
+    - {seq: synth_city_06, profile: city, seed: 106}
+    - {seq: synth_city_07, profile: city, seed: 114}
+    - {seq: synth_city_08, profile: city, seed: 129}
+    - {seq: synth_city_09, profile: city, seed: 144}
+    - {seq: synth_city_10, profile: city, seed: 154}
+    - {seq: synth_city_11, profile: city, seed: 155}
   val:
     - {seq: synth_city_val_00, profile: city, seed: 200}
+    - {seq: synth_city_val_01, profile: city, seed: 257}  # turns in 58 % of its windows
     - {seq: synth_dynamic_val_00, profile: dynamic, seed: 220}
   test:
     - {seq: synth_city_test_00, profile: city, seed: 300}

@@ -57,9 +57,11 @@ train-lite: setup
 	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
 	$(PY) -m evmoseg.train --config $(LITE)/segmentation.yaml
 
-# The paper's table 4 and the EV-IMO-style rows of table 1 (needs the lite stages above): train
-# each row with the short schedule of configs/ablation/lite.yaml and score it (out/ablation).
+# The paper's table 4 and the EV-IMO-style rows of table 1: train each row with the short schedule
+# of configs/ablation/lite.yaml on the shipped checkpoint's depth, pose and flow networks and score
+# it (out/ablation). It needs the test split (generated here) but no other training.
 ablation-lite: setup
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
 	$(PY) -m evaluation.ablation --out out
 
 # Every stored result the tables read, on the synthetic test and odometry splits, then the tables

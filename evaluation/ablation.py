@@ -3,8 +3,9 @@
 Each row of configs/ablation/lite.yaml is the base segmentation config plus the shared
 schedule plus the row's overrides; it trains into TRAIN_DIR/<row> (resuming) and is scored on the
 split into OUT/ablation/<row>/summary.json (`evaluation.split`), which `evaluation.tables` reads.
-The frozen depth, pose and flow networks come from the base config's `init` checkpoints; a row
-that does not use them ignores them.
+The frozen depth, pose and flow networks come from the `init` checkpoints (the shipped one in
+configs/ablation/lite.yaml, with `init_nets` keeping its segmentation network out); a row that
+does not use them ignores them.
 """
 
 from __future__ import annotations

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
+import torch
 from conftest import tiny_train_config
 
-from evaluation.ablation import AblationConfig, row_train_config, run_row
-from evmoseg.config import save_config
+from evaluation.ablation import DEFAULT_CONFIG, AblationConfig, row_train_config, run_row
+from evmoseg.checkpoint import load_checkpoint
+from evmoseg.config import load_config, save_config
 from evmoseg.errors import ConfigError
+from evmoseg.train.loop import build_nets
 
 
 @pytest.mark.slow
@@ -41,11 +45,21 @@ def test_rows_train_and_score(tiny_data, tiny_checkpoint, tmp_path):
 
 
 def test_shipped_ablation_config_loads():
-    from evaluation.ablation import DEFAULT_CONFIG
-    from evmoseg.config import load_config
-
     cfg = load_config(AblationConfig, DEFAULT_CONFIG)
     assert {"raw", "mc", "mc_of", "mc_of_tam", "evimo", "evimo_ecn"} <= set(cfg.rows)
     raw = row_train_config(cfg, "raw")
     assert not (raw.model.use_mc or raw.model.use_flow or raw.model.tam)
     assert row_train_config(cfg, "evimo").model.architecture == "evimo"
+
+
+def test_shipped_ablation_rows_start_on_the_shipped_frozen_networks(monkeypatch):
+    """Every row takes depth, pose and flow from the shipped checkpoint, never its segmentation."""
+    monkeypatch.chdir(Path(DEFAULT_CONFIG).parents[2])  # the config's paths are repo-relative
+    row = row_train_config(load_config(AblationConfig, DEFAULT_CONFIG), "mc_of_tam")
+    nets, _, trained = build_nets(row)
+    shipped = load_checkpoint(row.init[0])["nets"]
+    assert trained == {"segmentation", "depth", "pose", "flow"}
+    for name in ("depth", "pose", "flow"):
+        assert all(torch.equal(v, shipped[name][k]) for k, v in nets[name].state_dict().items())
+    seg = nets["segmentation"].state_dict()
+    assert not all(torch.equal(v, shipped["segmentation"][k]) for k, v in seg.items())

@@ -119,6 +119,29 @@ def test_segmentation_stage_keeps_the_trained_frozen_networks(tiny_data, tiny_ch
         build_nets(cfg)
 
 
+def test_init_nets_selects_the_networks_taken_from_init(tiny_data, tiny_checkpoint, tmp_path):
+    """A new segmentation network on the frozen networks of a finished (segmentation) checkpoint:
+    init_nets keeps the checkpoint's segmentation weights out."""
+    shipped = load_checkpoint(tiny_checkpoint)
+    init = f"init=[{tiny_checkpoint}]"
+
+    def same(nets, name):
+        stored = shipped["nets"][name]
+        return all(torch.equal(v, stored[k]) for k, v in nets[name].state_dict().items())
+
+    nets, _, _ = build_nets(tiny_train_config(tiny_data, tmp_path, "segmentation", init))
+    assert same(nets, "segmentation") and same(nets, "depth")
+    frozen_only = tiny_train_config(
+        tiny_data, tmp_path, "segmentation", init, "init_nets=[depth, pose, flow]"
+    )
+    nets, _, _ = build_nets(frozen_only)
+    assert same(nets, "depth") and same(nets, "pose") and same(nets, "flow")
+    assert not same(nets, "segmentation")
+    typo = tiny_train_config(tiny_data, tmp_path, "segmentation", init, "init_nets=[dpeth]")
+    with pytest.raises(ConfigError, match="init_nets: no network named dpeth"):
+        build_nets(typo)
+
+
 def test_init_refuses_other_output_scales(tiny_data, tiny_checkpoint, tmp_path):
     mc = tiny_checkpoint.parents[1] / "motion_compensation" / "best.pt"
     cfg = tiny_train_config(

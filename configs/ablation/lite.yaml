@@ -1,11 +1,14 @@
 # The paper's table 4 (segmentation input: raw events, +MC, +MC+OF, +MC+OF+TAM) and the EV-IMO-style
 # baselines of its table 1, trained on the synthetic world with one short schedule (CPU budget) on top
-# of the lite segmentation stage, then scored on the test split.
+# of the lite segmentation stage, then scored on the test split. Every row segments on the frozen
+# depth, pose and flow networks of the shipped checkpoint (its segmentation network is not taken).
 # Run with: python -m evaluation.ablation (or make ablation-lite)
 base: configs/train/lite/segmentation.yaml
 schedule:
   - optim.epochs=2
   - optim.augment_off_last_epochs=1
+  - init=[checkpoints/evmoseg-lite-synthetic.pt]
+  - init_nets=[depth, pose, flow]
 split: test
 train_dir: out/train/lite/ablation
 rows:

@@ -74,6 +74,9 @@ class TrainConfig(Config):
     optim: OptimConfig = OptimConfig()
     loss: LossConfig = LossConfig()
     init: list[str] = []  # checkpoints whose networks initialise (and, if not trained, freeze)
+    # the networks taken from `init` (None: every trained one), e.g. [depth, pose, flow] to train
+    # a new segmentation network on the frozen networks of a shipped checkpoint
+    init_nets: list[str] | None = None
     out_dir: str = "out/train"
     seed: int = 0
     checkpoint_every_steps: int = Field(200, ge=1)

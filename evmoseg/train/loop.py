@@ -139,8 +139,9 @@ def stage_loss(cfg: TrainConfig, nets, batch) -> tuple:
 
 
 def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str], set[str]]:
-    """The networks of cfg.model initialised from cfg.init checkpoints: (nets, names this stage
-    trains, names whose weights are trained: these and the ones loaded trained).
+    """The networks of cfg.model initialised from cfg.init checkpoints (those in cfg.init_nets, when
+    set): (nets, names this stage trains, names whose weights are trained: these and the ones
+    loaded trained).
 
     Networks this stage does not train are frozen. A network is taken from a checkpoint only
     where it was trained (`trained_checkpoint_nets`): every checkpoint also stores the untrained
@@ -151,11 +152,15 @@ def build_nets(cfg: TrainConfig) -> tuple[dict[str, nn.Module], list[str], set[s
     trained = [n for n in TRAINED_NETS[cfg.stage] if n in nets]
     if not trained:
         raise ConfigError(f"stage {cfg.stage} trains none of the networks {sorted(nets)}")
+    known = {name for names in TRAINED_NETS.values() for name in names}
+    if unknown := sorted(set(cfg.init_nets or ()) - known):
+        raise ConfigError(f"init_nets: no network named {', '.join(unknown)} ({sorted(known)})")
+    wanted = set(nets) if cfg.init_nets is None else set(cfg.init_nets) & set(nets)
     loaded: set[str] = set()
     for path in cfg.init:
         ckpt = load_checkpoint(path)
         _check_output_scales(cfg, ckpt, path)
-        for name in trained_checkpoint_nets(ckpt) & set(nets):
+        for name in trained_checkpoint_nets(ckpt) & wanted:
             load_state(nets[name], ckpt["nets"][name], name, path)
             loaded.add(name)
     untrained = sorted(set(nets) - set(trained) - loaded)

@@ -79,3 +79,19 @@ def test_shipped_train_configs_load():
     for path in files:
         cfg = load_config(TrainConfig, path)
         assert cfg.data.train and set(cfg.data.train).isdisjoint(cfg.data.val)
+
+
+def test_stages_of_a_variant_agree_on_output_scales():
+    """A later stage refuses init checkpoints trained with other output scales: every variant's
+    three stage configs must agree on them."""
+    from evmoseg.train.config import TrainConfig
+    from evmoseg.train.loop import OUTPUT_SCALES
+
+    for variant in sorted(p for p in (CONFIG_DIR / "train").iterdir() if p.is_dir()):
+        scales = {
+            path.name: tuple(
+                getattr(load_config(TrainConfig, path).model, k) for k in OUTPUT_SCALES
+            )
+            for path in variant.glob("*.yaml")
+        }
+        assert len(set(scales.values())) == 1, (variant.name, scales)

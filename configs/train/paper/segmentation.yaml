@@ -5,7 +5,10 @@ stage: segmentation
 model:
   encoder: resnet34
   decoder_channels: [256, 128, 64, 32, 16]
-  pose_translation_scale: 1.0  # metres per unit of the pose head (rotation keeps 0.01)
+  # radians / metres per unit of the pose head: 0.05 rad as in the lite recipe (with 0.01 the lite
+  # pose net turned half as far as the ground truth)
+  pose_scale: 0.05
+  pose_translation_scale: 1.0
 data:
   train: [interlaken_00_c, interlaken_00_d, interlaken_00_f, interlaken_00_g, thun_00_a,
           zurich_city_00_a, zurich_city_00_b, zurich_city_01_a, zurich_city_01_b, zurich_city_01_c,

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 
 from evmoseg.errors import EvmosegError
@@ -26,8 +28,22 @@ def add_config_args(parser: argparse.ArgumentParser, default_config: str | None 
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def interrupt_on_sigterm() -> None:
+    """Make SIGTERM (kill, a job scheduler's stop) raise KeyboardInterrupt like Ctrl-C, so staging
+    folders are removed and worker processes stopped instead of the process dying mid-write.
+    Only the main thread may install signal handlers; elsewhere this does nothing."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+
+
 def run_cli(main: Callable[[argparse.Namespace], int | None], args: argparse.Namespace) -> int:
-    """Run `main(args)`; an EvmosegError becomes one line on stderr and exit code 2."""
+    """Run `main(args)`; an EvmosegError becomes one line on stderr and exit code 2, an interrupt
+    (Ctrl-C or SIGTERM) "interrupted" and 130."""
+    interrupt_on_sigterm()
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.INFO, format="%(levelname)s %(message)s"
     )

@@ -401,6 +401,35 @@ def test_motion_compensation_loss_with_ground_truth_and_gradients():
     assert terms["sup_disparity_pixels"] == (H - 10) * W and "sup_rigid_flow" not in terms
 
 
+def test_pose_term_scores_the_pose_on_the_ground_truth_depth():
+    # a sideways step t = (0.4, 0.15, 0) m: on a fronto-parallel plane at depth Z the GT rigid
+    # flow is f t / Z everywhere
+    xi = torch.tensor([[0.0, 0, 0, 0.4, 0.15, 0]])
+    Z = Z0 - float(CENTRE[2])
+    depth_gt = torch.full((1, 1, H, W), Z)
+    depth_gt[..., :10, :] = 0  # no LiDAR return there: no term there
+    flow_gt = torch.tensor([FOCAL * 0.4 / Z, FOCAL * 0.15 / Z]).view(1, 2, 1, 1).expand(1, 2, H, W)
+    gt = {"depth_gt": depth_gt, "rigid_flow_gt": flow_gt}
+    far_depth = torch.full((1, 1, H, W), 3 * Z0)  # a depth net far off
+
+    def terms_of(xi):
+        inputs = _mc_inputs(xi, depth_fwd=far_depth, **gt)
+        return motion_compensation_loss(inputs, lambda_pose=1.0, generator=_generator())[1]
+
+    # zero at the true pose whatever the predicted depth (its error stays in L_sup)
+    true_terms = terms_of(xi)
+    assert true_terms["pose_rigid_flow"] < 1e-4 and true_terms["sup_rigid_flow"] > 0.1
+    # a step 20 % too long: |du| + |dv| = 0.2 f (0.4 + 0.15) / Z pixels
+    expected = torch.tensor(0.2 * FOCAL * 0.55 / Z)
+    assert torch.allclose(terms_of(1.2 * xi)["pose_rigid_flow"], expected, rtol=1e-4)
+    # off by default, and skipped without GT depth
+    default = motion_compensation_loss(_mc_inputs(xi, **gt), generator=_generator())[1]
+    assert "pose_rigid_flow" not in default
+    no_depth = _mc_inputs(xi, rigid_flow_gt=flow_gt)
+    terms = motion_compensation_loss(no_depth, lambda_pose=1.0, generator=_generator())[1]
+    assert "pose_rigid_flow" not in terms
+
+
 def test_motion_compensation_loss_on_empty_stacks_is_finite():
     xi = _true_xi().requires_grad_(True)
     depth_fwd = torch.full((1, 1, H, W), 4.0, requires_grad=True)

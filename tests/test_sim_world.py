@@ -325,3 +325,33 @@ def test_dataset_in_parallel_matches_one_by_one_and_resumes(tmp_path):
     with pytest.raises(ConfigError, match="unknown profile 'moon'"):
         generate_dataset(tmp_path / "bad", bad, progress=False, jobs=2)
     assert not (tmp_path / "bad" / "test").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_parallel_workers_and_removes_their_staging(tmp_path):
+    import signal
+    import time
+
+    import yaml
+
+    config = {
+        "resolution": [64, 48],
+        "duration_s": 20.0,  # long enough to be killed mid-sequence
+        "splits": {
+            "train": [{"seq": "a", "profile": "city", "seed": 1}],
+            "val": [{"seq": "b", "profile": "dynamic", "seed": 2}],
+        },
+    }
+    (tmp_path / "dataset.yaml").write_text(yaml.safe_dump(config))
+    out = tmp_path / "data"
+    cmd = [sys.executable, "-m", "evmoseg.sim.dataset", "--out", str(out), "--jobs", "2"]
+    proc = subprocess.Popen([*cmd, "--config", str(tmp_path / "dataset.yaml"), "--no-progress"])
+    staging = lambda: sorted(out.glob("*/.*.tmp"))  # noqa: E731
+    deadline = time.monotonic() + 120
+    while len(staging()) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert len(staging()) == 2, "both workers should be writing"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 130
+    time.sleep(2)  # a surviving worker would still be writing its staging folder
+    assert staging() == [] and not (out / "train" / "a").exists()

@@ -45,7 +45,7 @@ from evmoseg.losses.photometric import (
     photometric_error,
 )
 from evmoseg.losses.smoothness import edge_aware_smoothness, flow_smoothness
-from evmoseg.losses.supervised import depth_to_disparity, supervised_loss
+from evmoseg.losses.supervised import depth_to_disparity, l1_term, supervised_loss
 
 
 @dataclass(frozen=True)
@@ -164,11 +164,13 @@ def motion_compensation_loss(
     lambda_sm: float = 1.0,
     lambda_cm: float = 1.0,
     lambda_sup: float = 1.0,
+    lambda_pose: float = 0.0,
     depth_consistency_max_diff: float | None = None,
     cm_eps: float = 1e-6,
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """L_MC = lambda_img L_img + lambda_sm L_sm + lambda_cm L_cm + lambda_sup L_sup.
+    """L_MC = lambda_img L_img + lambda_sm L_sm + lambda_cm L_cm + lambda_sup L_sup
+    (+ lambda_pose L_pose, not in the paper: 0 by default).
 
     1. L_img: I_hat_fwd = F_warp(I_bwd; D_fwd; P_e) against I_fwd and I_hat_bwd =
        F_warp(I_fwd; D_bwd; P_e^-1) against I_bwd. Invalid = out of image or behind the camera
@@ -182,6 +184,10 @@ def motion_compensation_loss(
        (S_rev with D_bwd and the inverse pose `inverse_xi(xi)`); V = pixels valid in every bin.
     4. L_sup: L1 on the disparity at t1 and on the rigid flow `rigid_flow(D_fwd, exp(xi), K)`,
        where GT exists (terms without GT are skipped).
+    5. L_pose: L1 between `rigid_flow(D_gt, exp(xi), K)` and the GT rigid flow where both GTs
+       exist: the rigid-flow term of L_sup on the GT depth instead of D_fwd, so that the pose net
+       learns from the GT without trading its errors against the depth net's (with D_fwd a
+       too-long step on a too-near depth fits the flow as well). Needs no GT pose.
 
     `generator` seeds the auto-mask tie-breaking noise. Returns (total, terms), terms detached.
     """
@@ -244,6 +250,17 @@ def motion_compensation_loss(
     )
 
     total = lambda_img * l_img + lambda_sm * l_sm + lambda_cm * l_cm + lambda_sup * l_sup
+    if lambda_pose > 0 and x.depth_gt is not None and x.rigid_flow_gt is not None:
+        both = depth_ok & torch.isfinite(x.rigid_flow_gt).all(1, keepdim=True)
+        if x.rigid_flow_gt_valid is not None:
+            both = both & x.rigid_flow_gt_valid.bool()
+        depth_gt = torch.where(depth_ok, x.depth_gt, torch.ones_like(x.depth_gt))
+        l_pose, pixels = l1_term(
+            rigid_flow(depth_gt, T_t0_t1, x.K), x.rigid_flow_gt, both, "pose_rigid_flow"
+        )
+        if l_pose is not None:
+            total = total + lambda_pose * l_pose
+            terms["pose_rigid_flow"] = l_pose.detach()
     terms.update(
         img=l_img.detach(),
         img_fwd=img_fwd.detach(),

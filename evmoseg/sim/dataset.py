@@ -16,14 +16,13 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
 from pydantic import field_validator
 from tqdm import tqdm
 
-from evmoseg.cli import add_config_args, main_entry
+from evmoseg.cli import add_config_args, interrupt_on_sigterm, main_entry
 from evmoseg.config import CONFIG_DIR, Config, load_config, save_config
 from evmoseg.data.sequence import SPLITS
 from evmoseg.errors import ConfigError
@@ -93,13 +92,18 @@ def generate_dataset(
                 bar.update()
         else:
             # one sequence per process: much of the simulator is Python holding the GIL, so
-            # processes use the cores that its threaded parts (shading, ray casts) leave idle
-            with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-                futures = [pool.submit(_generate_one, out, config, s, p, False) for s, p in todo]
-                for future in as_completed(futures):
-                    future.result()  # re-raise the first failure
-                    bar.update()
+            # processes use the cores that its threaded parts (shading, ray casts) leave idle.
+            # Leaving the block (done, a failure, Ctrl-C or SIGTERM) terminates the workers, and
+            # SIGTERM makes each of them remove its staging folder.
+            jobs_args = [(out, config, s, p, False) for s, p in todo]
+            with get_context("spawn").Pool(jobs, initializer=interrupt_on_sigterm) as pool:
+                for _ in pool.imap_unordered(_generate_job, jobs_args):
+                    bar.update()  # the first failure re-raises here
     return [out / split / spec.seq for split, spec in todo]
+
+
+def _generate_job(args: tuple) -> None:
+    _generate_one(*args)
 
 
 def _generate_one(

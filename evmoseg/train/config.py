@@ -59,6 +59,9 @@ class LossConfig(Config):
     sm: float = 1.0
     cm: float = 1.0
     sup: float = 1.0
+    # not in the paper: the pose's rigid flow on the GT depth against the GT rigid flow
+    # (motion_compensation_loss, term 5); 0 = off
+    pose: float = Field(0.0, ge=0)
     reg: float = 1.0
     cyc: float = 1.0
     bce: float = 1.0

@@ -85,7 +85,12 @@ def motion_compensation_step(
         rigid_flow_gt_valid=rigid_valid,
     )
     return motion_compensation_loss(
-        inputs, lambda_img=loss.img, lambda_sm=loss.sm, lambda_cm=loss.cm, lambda_sup=loss.sup
+        inputs,
+        lambda_img=loss.img,
+        lambda_sm=loss.sm,
+        lambda_cm=loss.cm,
+        lambda_sup=loss.sup,
+        lambda_pose=loss.pose,
     )
 
 

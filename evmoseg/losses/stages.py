@@ -255,7 +255,7 @@ def motion_compensation_loss(
         if x.rigid_flow_gt_valid is not None:
             both = both & x.rigid_flow_gt_valid.bool()
         depth_gt = torch.where(depth_ok, x.depth_gt, torch.ones_like(x.depth_gt))
-        l_pose, pixels = l1_term(
+        l_pose, _ = l1_term(
             rigid_flow(depth_gt, T_t0_t1, x.K), x.rigid_flow_gt, both, "pose_rigid_flow"
         )
         if l_pose is not None:

@@ -346,12 +346,18 @@ def test_sigterm_stops_the_parallel_workers_and_removes_their_staging(tmp_path):
     out = tmp_path / "data"
     cmd = [sys.executable, "-m", "evmoseg.sim.dataset", "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen([*cmd, "--config", str(tmp_path / "dataset.yaml"), "--no-progress"])
-    staging = lambda: sorted(out.glob("*/.*.tmp"))  # noqa: E731
-    deadline = time.monotonic() + 120
-    while len(staging()) < 2 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    assert len(staging()) == 2, "both workers should be writing"
-    proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=60) == 130
+
+    def staging() -> list:
+        return sorted(out.glob("*/.*.tmp"))
+
+    try:
+        deadline = time.monotonic() + 120
+        while len(staging()) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        assert len(staging()) == 2, "both workers should be writing"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 130
+    finally:
+        proc.kill()
     time.sleep(2)  # a surviving worker would still be writing its staging folder
     assert staging() == [] and not (out / "train" / "a").exists()

@@ -251,7 +251,8 @@ def motion_compensation_loss(
 
     total = lambda_img * l_img + lambda_sm * l_sm + lambda_cm * l_cm + lambda_sup * l_sup
     if lambda_pose > 0 and x.depth_gt is not None and x.rigid_flow_gt is not None:
-        both = depth_ok & torch.isfinite(x.rigid_flow_gt).all(1, keepdim=True)
+        # l1_term keeps the finite GT flow within this selection
+        both = depth_ok
         if x.rigid_flow_gt_valid is not None:
             both = both & x.rigid_flow_gt_valid.bool()
         depth_gt = torch.where(depth_ok, x.depth_gt, torch.ones_like(x.depth_gt))

@@ -1,11 +1,14 @@
-"""Speed of the lite training: data loading per stage and the segmentation step in bf16.
+"""Speed of the lite training: data loading per stage, the segmentation step in bf16 and from
+cached inputs.
 
 Loading: samples/s of `WindowDataset` with only the ground truth each stage's loss reads
 (`evmoseg.train.stages.stage_ground_truth`) against loading all of it (the baseline), on the
-lite segmentation config's windows (augmentation on). Step: seconds per segmentation-stage step
-(batch 8: forward of the frozen depth, pose and flow nets and the segmentation net with its
-memory, loss, backward, Adam) in float32 (the baseline) and under bfloat16 autocast, on one
-fixed batch, networks from the shipped checkpoint. Uses data/train when generated, else a
+lite segmentation config's windows (augmentation on), and of the segmentation samples with
+cached inputs (`evmoseg.train.input_cache`, computed once on one sequence). Step: seconds per
+segmentation-stage step (batch 8: forward of the frozen depth, pose and flow nets and the
+segmentation net with its memory, loss, backward, Adam) in float32 (the baseline), under
+bfloat16 autocast, and from cached inputs (the segmentation net alone), on one fixed batch,
+networks from the shipped checkpoint. Uses data/train when generated, else a
 1.5 s synthetic sequence written to a temporary folder (about 30 s).
 """
 
@@ -21,6 +24,7 @@ from torch.utils.data import DataLoader
 from evmoseg.config import load_config
 from evmoseg.data.windows_dataset import ALL_GROUND_TRUTH, WindowDataset
 from evmoseg.train.config import TrainConfig
+from evmoseg.train.input_cache import cached_input_dataset
 from evmoseg.train.loop import build_nets, stage_loss
 from evmoseg.train.stages import stage_ground_truth
 
@@ -89,6 +93,14 @@ def main() -> None:
         bf16 = seconds_per_step(cfg, nets, batch, trained, bf16=True)
         print(f"  segmentation step, float32: {fp32:.3f} s (baseline)")
         print(f"  segmentation step, bf16:    {bf16:.3f} s ({fp32 / bf16:4.2f}x faster)")
+        kinds = stage_ground_truth("segmentation", cfg.model)
+        one = WindowDataset(seqs[:1], windows, gt_kinds=kinds)
+        cached = cached_input_dataset(nets, cfg.model, one, torch.device("cpu"), 8)
+        rate = samples_per_s(cached)
+        print(f"  loading, segmentation, cached inputs {rate:6.1f} samples/s ({rate / base:4.2f}x)")
+        batch = next(iter(DataLoader(cached, batch_size=cfg.optim.batch_size)))
+        step = seconds_per_step(cfg, nets, batch, trained, bf16=False)
+        print(f"  segmentation step, cached inputs: {step:.3f} s ({fp32 / step:4.2f}x faster)")
 
 
 if __name__ == "__main__":

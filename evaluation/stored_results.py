@@ -44,8 +44,9 @@ _SWITCHES = {  # (use_mc, use_flow, tam) of architecture "ours" -> ablation row
     (True, True, False): "mc_of",
     (True, True, True): "mc_of_tam",
 }
-ROW_KEYS = ("model.use_mc", "model.use_flow", "model.tam", "model.architecture")
-"""Training-config keys that define an ablation row (allowed to differ between rows)."""
+ROW_KEYS = ("model.use_mc", "model.use_flow", "model.tam", "model.architecture", "cache_inputs")
+"""Training-config keys that define an ablation row (allowed to differ between rows; the EV-IMO
+baselines train their depth and pose, so they have no frozen inputs to cache)."""
 
 APPS = ("keypoints", "odometry", "ground")
 _NOT_SEQUENCES = {"segmentation", "ablation"}

@@ -68,20 +68,28 @@ class WindowPrediction:
     offsets: Tensor | None = None
 
 
-def predict_window(
+@dataclass
+class SegmentationInput:
+    """What the segmentation net sees for a batch of windows, and the predictions it came from:
+    seg_input (B,C,H,W) = [S_mc or S, F_e]; depth / xi / flow / offsets as in WindowPrediction."""
+
+    seg_input: Tensor
+    depth: Tensor | None = None
+    xi: Tensor | None = None
+    flow: Tensor | None = None
+    offsets: Tensor | None = None
+
+
+def segmentation_input(
     nets: Mapping[str, nn.Module],
     cfg: ModelConfig,
     stack: Tensor,
     K: Tensor,
-    memory: Sequence[Tensor] | None = None,
     oracle: Oracle | None = None,
-) -> WindowPrediction:
-    """The method's forward pass on a batch of windows: stack (B,Nb,H,W), K (B,3,3)."""
+) -> SegmentationInput:
+    """The method's steps before the segmentation net (not for the joint EV-IMO baselines):
+    motion compensation and flow on a batch of windows, stack (B,Nb,H,W), K (B,3,3)."""
     oracle = oracle or Oracle()
-    if "joint" in nets:  # EV-IMO baselines: depth, pose and mask from one network
-        out = nets["joint"](stack)
-        seg = out.segmentation
-        return WindowPrediction(out.depth.depth, out.pose.xi, None, stack, seg.logits, seg.hidden)
     depth = xi = flow = offsets = None
     parts = []
     gt_motion = oracle.depth is not None and oracle.T_t0_t1 is not None
@@ -99,9 +107,25 @@ def predict_window(
     if cfg.use_flow:
         flow = oracle.flow if oracle.flow is not None else nets["flow"](stack).flow
         parts.append(flow)
-    seg_input = torch.cat(parts, dim=1)
-    seg = nets["segmentation"](seg_input, memory)
-    return WindowPrediction(depth, xi, flow, seg_input, seg.logits, seg.hidden, offsets)
+    return SegmentationInput(torch.cat(parts, dim=1), depth, xi, flow, offsets)
+
+
+def predict_window(
+    nets: Mapping[str, nn.Module],
+    cfg: ModelConfig,
+    stack: Tensor,
+    K: Tensor,
+    memory: Sequence[Tensor] | None = None,
+    oracle: Oracle | None = None,
+) -> WindowPrediction:
+    """The method's forward pass on a batch of windows: stack (B,Nb,H,W), K (B,3,3)."""
+    if "joint" in nets:  # EV-IMO baselines: depth, pose and mask from one network
+        out = nets["joint"](stack)
+        seg = out.segmentation
+        return WindowPrediction(out.depth.depth, out.pose.xi, None, stack, seg.logits, seg.hidden)
+    x = segmentation_input(nets, cfg, stack, K, oracle)
+    seg = nets["segmentation"](x.seg_input, memory)
+    return WindowPrediction(x.depth, x.xi, x.flow, x.seg_input, seg.logits, seg.hidden, x.offsets)
 
 
 @dataclass

@@ -29,8 +29,8 @@ ROWS = {
     "mc": ["model.use_flow=false", "model.tam=false"],
     "mc_of": ["model.tam=false"],
     "mc_of_tam": [],
-    "evimo": ["model.architecture=evimo"],
-    "evimo_ecn": ["model.architecture=evimo_ecn"],
+    "evimo": ["model.architecture=evimo", "cache_inputs=false"],
+    "evimo_ecn": ["model.architecture=evimo_ecn", "cache_inputs=false"],
 }
 SEQUENCE_TABLES = ("keypoints", "odometry_vs_lidar", "odometry_vs_gt")
 SEG_KEYS = {

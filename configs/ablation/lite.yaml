@@ -16,5 +16,6 @@ rows:
   mc_of: [model.tam=false]
   mc: [model.use_flow=false, model.tam=false]
   raw: [model.use_mc=false, model.use_flow=false, model.tam=false]
-  evimo: [model.architecture=evimo]
-  evimo_ecn: [model.architecture=evimo_ecn]
+  # the baselines train their own depth and pose with the masks: no frozen inputs to cache
+  evimo: [model.architecture=evimo, cache_inputs=false]
+  evimo_ecn: [model.architecture=evimo_ecn, cache_inputs=false]

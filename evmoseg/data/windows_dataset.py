@@ -28,7 +28,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -74,6 +74,36 @@ GroundTruthKind = Literal["image", "depth", "flow", "mask", "pose"]
 ALL_GROUND_TRUTH: frozenset[GroundTruthKind] = frozenset(("image", "depth", "flow", "mask", "pose"))
 
 
+class SampleTransform(NamedTuple):
+    """How a sample's grid comes from a source grid: pixel (x, y) of the source lands at
+    ((x + 0.5) * sx - 0.5 - ox, (y + 0.5) * sy - 0.5 - oy) of the (width, height) sample, then
+    mirrored left-right when flip."""
+
+    sx: float
+    sy: float
+    ox: int
+    oy: int
+    flip: bool
+    width: int
+    height: int
+
+
+def resample(img: np.ndarray, tf: SampleTransform, interp: int) -> np.ndarray:
+    """(H, W[, C]) image on the source grid -> (height, width[, C]) on the sample grid."""
+    sx, sy, ox, oy, flip, w, h = tf
+    M = np.array([[sx, 0, 0.5 * sx - 0.5 - ox], [0, sy, 0.5 * sy - 0.5 - oy]], np.float32)
+    out = cv2.warpAffine(img, M, (w, h), flags=interp, borderMode=cv2.BORDER_CONSTANT)
+    return out[:, ::-1].copy() if flip else out
+
+
+def resample_flow(flow: np.ndarray, tf: SampleTransform, interp: int) -> np.ndarray:
+    """(H, W, 2) flow in px of the source grid -> (height, width, 2) px of the sample grid."""
+    f = resample(flow, tf, interp) * np.array([tf.sx, tf.sy], np.float32)
+    if tf.flip:
+        f[..., 0] *= -1
+    return f
+
+
 @dataclass
 class _Window:
     seq: int
@@ -91,12 +121,15 @@ class WindowDataset(Dataset):
         seed: int = 0,
         masks: MaskConfig | None = None,
         gt_kinds: frozenset[GroundTruthKind] = ALL_GROUND_TRUTH,
+        stacks: bool = True,
     ):
+        """stacks=False leaves out the event stacks (stack, stack_rev, prev_stacks): for
+        samples whose network inputs come from elsewhere (`evmoseg.train.input_cache`)."""
         unknown = set(gt_kinds) - ALL_GROUND_TRUTH
         if unknown:
             raise ValueError(f"unknown ground-truth kinds {sorted(unknown)}")
         self.config, self.seed, self.epoch = config, seed, 0
-        self.load = frozenset(gt_kinds)
+        self.load, self.stacks = frozenset(gt_kinds), stacks
         self.masks = masks or MaskConfig()
         self.tol = config.time_tolerance_us
         # the training loop switches augmentation off for the last epochs
@@ -147,8 +180,8 @@ class WindowDataset(Dataset):
         return state
 
     # --- geometry of one sample -----------------------------------------------------------------
-    def _sample_transform(self, index: int, width: int, height: int):
-        """(scale sx, sy from the sensor to the sample, crop origin, flip) for this sample."""
+    def sample_transform(self, index: int, width: int, height: int) -> SampleTransform:
+        """From the sensor grid (width, height) to sample `index` (resize, augmentation)."""
         W, H = self.config.resolution
         sx, sy = W / width, H / height
         aug = self.config.augment
@@ -165,7 +198,15 @@ class WindowDataset(Dataset):
             ox = int(rng.integers(0, scaled_w - out_w + 1))
             oy = int(rng.integers(0, scaled_h - out_h + 1))
             flip = bool(rng.random() < aug.hflip)
-        return sx, sy, ox, oy, flip, out_w, out_h
+        return SampleTransform(sx, sy, ox, oy, flip, out_w, out_h)
+
+    def model_grid_transform(self, index: int) -> SampleTransform:
+        """From the unaugmented model grid (`config.resolution`) to sample `index`: the
+        augmentation alone."""
+        width, height = self.sequence(self.windows[index].seq)[0].resolution
+        W, H = self.config.resolution
+        tf = self.sample_transform(index, width, height)
+        return tf._replace(sx=tf.sx * width / W, sy=tf.sy * height / H)
 
     def _stack(self, ev: Events, t0: int, t1: int, tf) -> np.ndarray:
         sx, sy, ox, oy, flip, w, h = tf
@@ -174,20 +215,9 @@ class WindowDataset(Dataset):
             sub["x"] = (w - 1) - sub["x"]
         return event_frame_stack(sub, t0, t1, self.config.num_bins, h, w)
 
-    def _image_like(self, img: np.ndarray, tf, interp: int) -> np.ndarray:
-        """Resize (H, W[, C]) from the sensor grid to the sample grid, crop, flip."""
-        sx, sy, ox, oy, flip, w, h = tf
-        M = np.array([[sx, 0, 0.5 * sx - 0.5 - ox], [0, sy, 0.5 * sy - 0.5 - oy]], np.float32)
-        out = cv2.warpAffine(img, M, (w, h), flags=interp, borderMode=cv2.BORDER_CONSTANT)
-        return out[:, ::-1].copy() if flip else out
-
     def _flow(self, flow: np.ndarray, valid: np.ndarray, tf) -> tuple[np.ndarray, np.ndarray]:
-        sx, sy, *_ = tf
-        f = self._image_like(flow, tf, cv2.INTER_NEAREST)
-        v = self._image_like(valid.astype(np.uint8), tf, cv2.INTER_NEAREST) > 0
-        f = f * np.array([sx, sy], np.float32)
-        if tf[4]:
-            f[..., 0] *= -1
+        f = resample_flow(flow, tf, cv2.INTER_NEAREST)
+        v = resample(valid.astype(np.uint8), tf, cv2.INTER_NEAREST) > 0
         f[~v] = 0.0
         return f, v
 
@@ -206,27 +236,29 @@ class WindowDataset(Dataset):
         seq, gt = self.sequence(win.seq)
         t0, t1, tol = win.t0_us, win.t1_us, self.tol
         width, height = seq.resolution
-        tf = self._sample_transform(index, width, height)
-        w, h = tf[5], tf[6]
-        ev = seq.events(t0, t1)
+        tf = self.sample_transform(index, width, height)
+        w, h = tf.width, tf.height
         sample: dict[str, torch.Tensor] = {
-            "stack": torch.from_numpy(self._stack(ev, t0, t1, tf)),
-            "stack_rev": torch.from_numpy(self._stack(reverse_events(ev, t0, t1), t0, t1, tf)),
             "K": torch.from_numpy(self._K(gt.K, tf)).float(),
             "t0_us": torch.tensor(t0),
             "t1_us": torch.tensor(t1),
             "seq": torch.tensor(win.seq),
         }
+        if self.stacks:
+            ev = seq.events(t0, t1)
+            sample["stack"] = torch.from_numpy(self._stack(ev, t0, t1, tf))
+            rev = reverse_events(ev, t0, t1)
+            sample["stack_rev"] = torch.from_numpy(self._stack(rev, t0, t1, tf))
         zeros1 = np.zeros((1, h, w), np.float32)
         load = self.load
         for name, t in (("image_bwd", t0), ("image_fwd", t1)):
             img = gt.gray(t, tol) if "image" in load else None
-            img = None if img is None else self._image_like(img, tf, cv2.INTER_LINEAR)
+            img = None if img is None else resample(img, tf, cv2.INTER_LINEAR)
             sample[f"has_{name}"] = torch.tensor(img is not None)
             sample[name] = torch.from_numpy(zeros1 if img is None else img[None])
         for name, t in (("depth_bwd", t0), ("depth_fwd", t1)):
             d = gt.depth(t, tol) if "depth" in load else None
-            d = None if d is None else self._image_like(d, tf, cv2.INTER_NEAREST)
+            d = None if d is None else resample(d, tf, cv2.INTER_NEAREST)
             sample[f"has_{name}"] = torch.tensor(d is not None)
             sample[name] = torch.from_numpy(zeros1 if d is None else d[None])
         for name, ta, tb in (("flow_fwd", t0, t1), ("flow_bwd", t1, t0)):
@@ -242,8 +274,8 @@ class WindowDataset(Dataset):
             sample[f"has_{name}"] = torch.tensor(m is not None)
             moving = valid = None
             if m is not None:
-                moving = self._image_like(m.moving.astype(np.uint8), tf, cv2.INTER_NEAREST)
-                valid = self._image_like((~m.ignore).astype(np.uint8), tf, cv2.INTER_NEAREST)
+                moving = resample(m.moving.astype(np.uint8), tf, cv2.INTER_NEAREST)
+                valid = resample((~m.ignore).astype(np.uint8), tf, cv2.INTER_NEAREST)
             sample[name] = torch.from_numpy(
                 zeros1 if m is None else moving.astype(np.float32)[None]
             )
@@ -254,20 +286,18 @@ class WindowDataset(Dataset):
         sample["has_pose"] = torch.tensor(T is not None)
         T = torch.from_numpy(np.eye(4) if T is None else T)
         # a mirrored image is the view of a mirrored world
-        sample["T_t0_t1"] = (flip_pose(T) if tf[4] else T).float()
+        sample["T_t0_t1"] = (flip_pose(T) if tf.flip else T).float()
         sample["baseline_m"] = torch.tensor(gt.baseline_m, dtype=torch.float32)
         if self.config.history:
             span = t1 - t0
-            prev, has_prev = [], []
-            for k in range(self.config.history, 0, -1):
-                a, b = t0 - k * span, t1 - k * span
-                ok = a >= seq.start_us
-                prev.append(
-                    self._stack(seq.events(a, b), a, b, tf)
-                    if ok
-                    else np.zeros_like(sample["stack"].numpy())
-                )
-                has_prev.append(ok)
-            sample["prev_stacks"] = torch.from_numpy(np.stack(prev))
+            starts = [t0 - k * span for k in range(self.config.history, 0, -1)]
+            has_prev = [a >= seq.start_us for a in starts]
             sample["has_prev"] = torch.tensor(has_prev)
+            if self.stacks:
+                empty = np.zeros((self.config.num_bins, h, w), np.float32)
+                prev = [
+                    self._stack(seq.events(a, a + span), a, a + span, tf) if ok else empty
+                    for a, ok in zip(starts, has_prev, strict=True)
+                ]
+                sample["prev_stacks"] = torch.from_numpy(np.stack(prev))
         return sample

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from evmoseg.config import Config
 from evmoseg.data.masks import MaskConfig
@@ -88,3 +88,17 @@ class TrainConfig(Config):
     # bf16: the training forward and losses under bfloat16 autocast (1.5x faster steps on the
     # AVX512-BF16 CPUs here); weights, optimiser and validation stay float32
     precision: Literal["fp32", "bf16"] = "fp32"
+    # segmentation stage: compute the frozen networks' inputs of each window once and augment
+    # those (evmoseg.train.input_cache; about 2x faster steps; not the paper's recipe, where
+    # the frozen networks see the augmented window)
+    cache_inputs: bool = False
+
+    @model_validator(mode="after")
+    def _cached_inputs_are_frozen(self) -> TrainConfig:
+        frozen = self.stage == "segmentation" and self.model.architecture == "ours"
+        if self.cache_inputs and not frozen:
+            raise ValueError(
+                "cache_inputs: only the segmentation stage of architecture 'ours' has frozen "
+                "inputs (the EV-IMO baselines train theirs)"
+            )
+        return self

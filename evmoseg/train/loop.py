@@ -39,6 +39,7 @@ from evmoseg.errors import ConfigError, DataError, EvmosegError
 from evmoseg.metrics import IoUAccumulator
 from evmoseg.models import build_networks, count_parameters
 from evmoseg.train.config import TRAINED_NETS, OptimConfig, TrainConfig
+from evmoseg.train.input_cache import CachedInputDataset, cached_input_dataset
 from evmoseg.train.stages import (
     motion_compensation_step,
     optical_flow_step,
@@ -233,8 +234,8 @@ def _validate(cfg: TrainConfig, nets, loader, device) -> dict[str, float]:
     for batch in loader:
         batch = _batch_to(batch, device)
         loss, _, prob = stage_loss(cfg, nets, batch)
-        total += float(loss) * len(batch["stack"])
-        count += len(batch["stack"])
+        total += float(loss) * len(batch["t1_us"])
+        count += len(batch["t1_us"])
         if prob is not None:
             for i in range(len(prob)):
                 if bool(batch["has_mask_fwd"][i]):
@@ -291,6 +292,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     train_seqs = resolve_sequences(root, cfg.data.train)
     needs = stage_ground_truth(cfg.stage, cfg.model)
     train_ds = WindowDataset(train_seqs, windows, cfg.seed, cfg.data.masks, needs)
+    if cfg.cache_inputs:
+        train_ds = _cached(cfg, nets, train_ds, device)
     sampler = EpochSampler(len(train_ds), cfg.seed, rank, world)
     loader_kw = {"batch_size": cfg.optim.batch_size, "num_workers": cfg.data.num_workers}
     # the loader's own generator: creating an iterator must not draw from the global RNG (which
@@ -306,6 +309,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
         )
         val_seqs = resolve_sequences(root, cfg.data.val)
         val_ds = WindowDataset(val_seqs, val_windows, cfg.seed, cfg.data.masks, needs)
+        if cfg.cache_inputs:
+            val_ds = _cached(cfg, nets, val_ds, device)
         val_loader = DataLoader(
             val_ds, shuffle=False, generator=torch.Generator().manual_seed(cfg.seed), **loader_kw
         )
@@ -412,6 +417,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     if world > 1:
         dist.barrier()
     return TrainResult(step, epoch, metrics, last_path, best_path)
+
+
+def _cached(cfg: TrainConfig, nets, windows: WindowDataset, device) -> CachedInputDataset:
+    """The windows with their segmentation inputs computed once by the frozen networks."""
+    log.info("computing the segmentation inputs of %d windows once", len(windows))
+    batch = cfg.optim.batch_size
+    return cached_input_dataset(nets, cfg.model, windows, device, batch, cfg.data.num_workers)
 
 
 def learning_rate(optim: OptimConfig, step: int, total_steps: int) -> float:

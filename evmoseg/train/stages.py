@@ -120,20 +120,24 @@ def segmentation_step(
 ) -> tuple[Tensor, dict[str, Tensor], Tensor]:
     """Weighted BCE on the masks at t1 (from S, with the previous windows as memory) and at t0
     (from S_rev). Returns (total, terms, probabilities at t1) for validation metrics."""
-    K = batch["K"]
-    memory = []
-    if model.tam and "prev_stacks" in batch:
-        with torch.no_grad():  # truncated: the memory is an input, as at inference
-            for k in range(batch["prev_stacks"].shape[1]):
-                memory.append(predict_window(nets, model, batch["prev_stacks"][:, k], K).hidden)
-    fwd = predict_window(nets, model, batch["stack"], K, memory)
-    bwd = predict_window(nets, model, batch["stack_rev"], K)
+    if "seg_input" in batch:  # inputs computed once (evmoseg.train.input_cache)
+        logits_fwd, logits_bwd = _cached_forward(nets["segmentation"], model, batch)
+    else:
+        K = batch["K"]
+        memory = []
+        if model.tam and "prev_stacks" in batch:
+            with torch.no_grad():  # truncated: the memory is an input, as at inference
+                for k in range(batch["prev_stacks"].shape[1]):
+                    prev = batch["prev_stacks"][:, k]
+                    memory.append(predict_window(nets, model, prev, K).hidden)
+        logits_fwd = predict_window(nets, model, batch["stack"], K, memory).logits
+        logits_bwd = predict_window(nets, model, batch["stack_rev"], K).logits
     valid_fwd = _per_sample(batch["mask_fwd_valid"], batch["has_mask_fwd"])
     valid_bwd = _per_sample(batch["mask_bwd_valid"], batch["has_mask_bwd"])
     total, terms = segmentation_loss(
-        fwd.logits,
+        logits_fwd,
         batch["mask_fwd"],
-        bwd.logits,
+        logits_bwd,
         batch["mask_bwd"],
         valid=valid_fwd,
         valid_bwd=valid_bwd,
@@ -144,7 +148,17 @@ def segmentation_step(
         mc_total, mc_terms = _joint_mc(nets["joint"], batch, loss)
         total = total + mc_total
         terms = {**terms, **{f"mc_{k}": v for k, v in mc_terms.items()}}
-    return total, terms, torch.sigmoid(fwd.logits.detach())
+    return total, terms, torch.sigmoid(logits_fwd.detach())
+
+
+def _cached_forward(seg: nn.Module, model: ModelConfig, batch: dict[str, Tensor]):
+    """Logits at t1 (with the memory of the previous windows) and at t0 from cached inputs."""
+    memory = []
+    if model.tam and "prev_seg_inputs" in batch:
+        with torch.no_grad():
+            prev = batch["prev_seg_inputs"]
+            memory = [seg(prev[:, k]).hidden for k in range(prev.shape[1])]
+    return seg(batch["seg_input"], memory).logits, seg(batch["seg_input_rev"]).logits
 
 
 def _joint_mc(net: nn.Module, batch: dict[str, Tensor], loss: LossConfig):

@@ -10,7 +10,7 @@ model:
   pose_scale: 0.05
   pose_translation_scale: 1.0
 data:
-  train: [synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05]
+  train: [synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05, synth_city_06, synth_city_07, synth_city_08, synth_city_09, synth_city_10, synth_city_11]
   val: [synth_city_val_00, synth_city_val_01, synth_dynamic_val_00]
   windows:
     resolution: [160, 120]
@@ -18,7 +18,7 @@ data:
   num_workers: 1
 optim:
   lr: 0.0003
-  epochs: 16
+  epochs: 24
   batch_size: 8
   augment_off_last_epochs: 3
   schedule: cosine
@@ -26,3 +26,5 @@ optim:
 init: [out/train/lite/motion_compensation/best.pt, out/train/lite/optical_flow/best.pt]
 out_dir: out/train/lite/segmentation
 checkpoint_every_steps: 50
+# the frozen networks' inputs of each window computed once, then augmented (2x faster steps)
+cache_inputs: true

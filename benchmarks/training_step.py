@@ -95,10 +95,11 @@ def main() -> None:
         print(f"  segmentation step, bf16:    {bf16:.3f} s ({fp32 / bf16:4.2f}x faster)")
         kinds = stage_ground_truth("segmentation", cfg.model)
         one = WindowDataset(seqs[:1], windows, gt_kinds=kinds)
-        cached = cached_input_dataset(nets, cfg.model, one, torch.device("cpu"), 8)
+        batch_size = cfg.optim.batch_size
+        cached = cached_input_dataset(nets, cfg.model, one, torch.device("cpu"), batch_size)
         rate = samples_per_s(cached)
         print(f"  loading, segmentation, cached inputs {rate:6.1f} samples/s ({rate / base:4.2f}x)")
-        batch = next(iter(DataLoader(cached, batch_size=cfg.optim.batch_size)))
+        batch = next(iter(DataLoader(cached, batch_size=batch_size)))
         step = seconds_per_step(cfg, nets, batch, trained, bf16=False)
         print(f"  segmentation step, cached inputs: {step:.3f} s ({fp32 / step:4.2f}x faster)")
 

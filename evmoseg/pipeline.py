@@ -99,7 +99,7 @@ def segmentation_input(
         parts.append(bins.sum(dim=1, keepdim=True))
     elif cfg.use_mc:
         depth = oracle.depth if oracle.depth is not None else nets["depth"](stack).depth
-        xi = log_se3(oracle.T_t0_t1) if oracle.T_t0_t1 is not None else nets["pose"](stack).xi
+        xi = log_se3(oracle.T_t0_t1) if oracle.T_t0_t1 is not None else nets["pose"](stack, K).xi
         bins, _ = ego_motion_compensate(stack, depth, xi, K)
         parts.append(bins.sum(dim=1, keepdim=True))  # S_mc: the paper sums the warped bins
     else:

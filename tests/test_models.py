@@ -30,6 +30,7 @@ from evmoseg.models import (
     push_memory,
     segmentation_in_channels,
 )
+from evmoseg.models.pose import feature_rays
 
 SIZES = [(96, 128), (100, 75)]  # the second is not divisible by 32: padded and cropped back
 
@@ -97,6 +98,38 @@ def test_full_model_shapes_and_ranges(make_cfg, size):
     assert first.logits.shape == second.logits.shape == (2, 1, H, W)
     stride = 2**cfg.encoder_stages
     assert first.hidden.shape == (2, cfg.bottleneck_channels, *_bottleneck_size(H, W, stride))
+
+
+def test_feature_rays_are_the_normalised_pixel_centres():
+    K = torch.tensor([[[100.0, 0, 63.5], [0, 90.0, 47.5], [0, 0, 1]]])
+    rays = feature_rays(K, (12, 16), stride=8)  # a 128x96 input at stride 8
+    assert rays.shape == (1, 2, 12, 16)
+    # cell (i, j) covers input pixels 8j..8j+7, centre 8j+3.5
+    assert torch.allclose(rays[0, 0, 0, 0], torch.tensor((3.5 - 63.5) / 100.0))
+    assert torch.allclose(rays[0, 1, 11, 5], torch.tensor((91.5 - 47.5) / 90.0))
+    # the principal point lies between the middle cells: the grid is symmetric about it
+    assert torch.allclose(rays[0, 0], -rays[0, 0].flip(-1))
+    assert torch.allclose(rays[0, 1], -rays[0, 1].flip(-2))
+
+
+def test_rays_pose_head_uses_the_intrinsics():
+    cfg = lite_config().model_copy(update={"pose_head": "rays"})
+    torch.manual_seed(0)
+    pose = PoseNet(cfg).eval()
+    events = torch.randn(2, cfg.num_bins, 96, 128)
+    K = torch.tensor([[100.0, 0, 63.5], [0, 100.0, 47.5], [0, 0, 1]]).expand(2, 3, 3)
+    with torch.no_grad():
+        xi = pose(events, K).xi
+        shifted = K.clone()
+        shifted[:, 0, 2] += 20.0  # another principal point: other rays, another motion
+        assert xi.shape == (2, 6)
+        assert not torch.allclose(pose(events, shifted).xi, xi)
+    with pytest.raises(ValueError, match="intrinsics"):
+        pose(events)
+    # the pooled head ignores K
+    plain = PoseNet(lite_config()).eval()
+    with torch.no_grad():
+        assert torch.equal(plain(events, K).xi, plain(events).xi)
 
 
 def test_parameter_counts():

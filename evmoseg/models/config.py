@@ -27,6 +27,8 @@ class ModelConfig(Config):
     min_depth_m, max_depth_m: range of the depth head.
     pose_scale: factor on the raw pose output, so that training starts near identity;
     pose_translation_scale: the factor on its translation instead (None: pose_scale).
+    pose_head: "pool" (pooled encoder features) or "rays" (features mixed with their viewing
+    rays from the intrinsics before pooling; ours, not the paper's).
     flow_scale: pixels per unit of the (linear) flow head output.
     ego_motion: how the motion compensation models the camera motion: "depth_pose" (depth and
     6DoF pose networks, the paper's Eq. 2) or "homography" (one network regressing the four
@@ -46,6 +48,7 @@ class ModelConfig(Config):
     max_depth_m: float = Field(100.0, gt=0)
     pose_scale: float = Field(0.01, gt=0)
     pose_translation_scale: float | None = Field(None, gt=0)
+    pose_head: Literal["pool", "rays"] = "pool"
     flow_scale: float = Field(20.0, gt=0)
     ego_motion: Literal["depth_pose", "homography"] = "depth_pose"
     homography_scale: float = Field(10.0, gt=0)

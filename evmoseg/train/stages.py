@@ -64,7 +64,7 @@ def motion_compensation_step(
         )
     depth_fwd = nets["depth"](S).depth
     depth_bwd = nets["depth"](S_rev).depth
-    xi = nets["pose"](S).xi
+    xi = nets["pose"](S, batch["K"]).xi
     # GT rigid flow: the GT flow at t1 (-> t0) on the static scene
     static = (batch["mask_fwd"] < 0.5) | ~batch["has_mask_fwd"].view(-1, 1, 1, 1)
     rigid_valid = _per_sample(batch["flow_bwd_valid"] & static, batch["has_flow_bwd"])

@@ -53,6 +53,26 @@ def test_resume_is_exact(tiny_data, tmp_path):
     assert (tmp_path / "b/val.csv").read_text().startswith("step,epoch,val_loss")
 
 
+def test_channels_last_changes_the_layout_not_the_result(tiny_data, tmp_path):
+    """Weights trained channels-last are stored so; the validation loss after the same steps
+    agrees with the default layout to rounding (Adam amplifies it in single weights)."""
+    results = {}
+    for layout in ("true", "false"):
+        cfg = tiny_train_config(
+            tiny_data,
+            tmp_path / layout,
+            "motion_compensation",
+            "optim.max_steps=3",
+            f"channels_last={layout}",
+        )
+        results[layout] = train(cfg, progress=False)
+    conv = weights(results["true"].last)["depth"]["unet.encoder.conv1.weight"]
+    assert conv.is_contiguous(memory_format=torch.channels_last) and not conv.is_contiguous()
+    assert results["true"].val["val_loss"] == pytest.approx(
+        results["false"].val["val_loss"], rel=1e-4
+    )
+
+
 def test_cosine_rate_decays_from_lr_to_min_lr():
     optim = OptimConfig(lr=1e-3, min_lr=1e-5, schedule="cosine")
     rates = [learning_rate(optim, s, 100) for s in range(101)]

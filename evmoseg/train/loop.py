@@ -270,8 +270,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
 
     # 1. Networks: built from the model config, initialised and frozen as the stage says
     nets, trained, learned = build_nets(cfg)
+    layout = torch.channels_last if cfg.channels_last else torch.contiguous_format
     for net in nets.values():
-        net.to(device)
+        net.to(device, memory_format=layout)
     modules = {n: nets[n] for n in trained}
     if world > 1:
         ids = [device.index] if device.type == "cuda" else None

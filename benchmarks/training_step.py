@@ -7,8 +7,9 @@ lite segmentation config's windows (augmentation on), and of the segmentation sa
 cached inputs (`evmoseg.train.input_cache`, computed once on one sequence). Step: seconds per
 segmentation-stage step (batch 8: forward of the frozen depth, pose and flow nets and the
 segmentation net with its memory, loss, backward, Adam) in float32 (the baseline), under
-bfloat16 autocast, and from cached inputs (the segmentation net alone), on one fixed batch,
-networks from the shipped checkpoint. Uses data/train when generated, else a
+bfloat16 autocast, and from cached inputs (the segmentation net alone), the last also with the
+networks in channels-last layout (as training places them), on one fixed batch, networks from
+the shipped checkpoint. Uses data/train when generated, else a
 1.5 s synthetic sequence written to a temporary folder (about 30 s).
 """
 
@@ -102,6 +103,10 @@ def main() -> None:
         batch = next(iter(DataLoader(cached, batch_size=batch_size)))
         step = seconds_per_step(cfg, nets, batch, trained, bf16=False)
         print(f"  segmentation step, cached inputs: {step:.3f} s ({fp32 / step:4.2f}x faster)")
+        for net in nets.values():  # as train() places them (TrainConfig.channels_last)
+            net.to(memory_format=torch.channels_last)
+        last = seconds_per_step(cfg, nets, batch, trained, bf16=False)
+        print(f"  ... and channels-last: {last:.3f} s ({step / last:4.2f}x faster than cached)")
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ from evmoseg.losses import (
     photometric_error,
     rigid_reprojection,
     segmentation_loss,
+    soft_iou_loss,
     ssim,
     supervised_loss,
     weighted_bce,
@@ -339,6 +340,39 @@ def test_weighted_bce_valid_mask_and_segmentation_loss():
     assert torch.allclose(total, expected) and set(terms) >= {"bce_fwd", "bce_bwd", "total"}
     with pytest.raises(ValueError):
         segmentation_loss(logits, mask, logits_bwd=logits)
+
+
+def test_soft_iou_loss_known_answers():
+    mask = torch.zeros(2, 1, 4, 4)
+    mask[0, 0, :2, :2] = 1  # 4 object pixels in the batch
+    sure = torch.where(mask > 0, 50.0, -50.0)
+    assert float(soft_iou_loss(sure, mask, eps=1e-6)) < 1e-6
+    assert float(soft_iou_loss(-sure, mask, eps=1e-6)) > 1 - 1e-6
+    # half of the object found, nothing else: IoU 2 / 4 over the batch, not per sample
+    half = sure.clone()
+    half[0, 0, 0, :2] = -50.0
+    assert math.isclose(float(soft_iou_loss(half, mask, eps=1e-6)), 0.5, rel_tol=1e-5)
+    # pixels outside `valid` do not count, however wrong
+    valid = torch.ones(2, 1, 4, 4, dtype=torch.bool)
+    valid[1] = False
+    spoiled = sure.clone()
+    spoiled[1] = 50.0
+    assert float(soft_iou_loss(spoiled, mask, valid, eps=1e-6)) < 1e-6
+    # a false positive is pushed down
+    logits = torch.zeros(1, 1, 2, 2, requires_grad=True)
+    soft_iou_loss(logits, torch.tensor([[[[1.0, 0.0], [0.0, 0.0]]]])).backward()
+    assert logits.grad[0, 0, 0, 0] < 0 < logits.grad[0, 0, 1, 1]
+
+
+def test_segmentation_loss_adds_the_iou_term_only_when_weighted():
+    gen = _generator(7)
+    logits = torch.randn(2, 1, 8, 8, generator=gen)
+    mask = (torch.rand(2, 1, 8, 8, generator=gen) > 0.8).float()
+    plain, terms = segmentation_loss(logits, mask, logits, 1 - mask)
+    assert "iou_fwd" not in terms
+    total, terms = segmentation_loss(logits, mask, logits, 1 - mask, lambda_iou=0.5)
+    iou = soft_iou_loss(logits, mask) + soft_iou_loss(logits, 1 - mask)
+    assert torch.allclose(total, plain + 0.5 * iou) and {"iou_fwd", "iou_bwd"} <= set(terms)
 
 
 # --- stage losses -------------------------------------------------------------------------------

@@ -18,6 +18,7 @@ from evmoseg.losses.photometric import (
     ssim,
 )
 from evmoseg.losses.smoothness import edge_aware_smoothness, flow_smoothness
+from evmoseg.losses.soft_iou import soft_iou_loss
 from evmoseg.losses.stages import (
     MotionCompensationInputs,
     RigidReprojection,
@@ -51,6 +52,7 @@ __all__ = [
     "photometric_error",
     "rigid_reprojection",
     "segmentation_loss",
+    "soft_iou_loss",
     "ssim",
     "supervised_loss",
     "weighted_bce",

@@ -45,6 +45,7 @@ from evmoseg.losses.photometric import (
     photometric_error,
 )
 from evmoseg.losses.smoothness import edge_aware_smoothness, flow_smoothness
+from evmoseg.losses.soft_iou import soft_iou_loss
 from evmoseg.losses.supervised import depth_to_disparity, l1_term, supervised_loss
 
 
@@ -408,8 +409,10 @@ def segmentation_loss(
     *,
     pos_weight: float = 10.0,
     lambda_bce: float = 1.0,
+    lambda_iou: float = 0.0,
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """L_seg = lambda_bce * (BCE(fwd) [+ BCE(bwd)]): 10x weighted BCE against dense GT masks.
+    """L_seg = lambda_bce * (BCE(fwd) [+ BCE(bwd)]): 10x weighted BCE against dense GT masks,
+    plus lambda_iou times the soft IoU loss of each direction (not in the paper; 0 = off).
 
     logits_*: (B,1,H,W) raw scores; mask_*: (B,1,H,W) GT in {0, 1} (1 = dynamic); valid /
     valid_bwd: optional (B,1,H,W) bool pixels to score (e.g. inside the annotated area). The
@@ -417,14 +420,20 @@ def segmentation_loss(
     """
     if (logits_bwd is None) != (mask_bwd is None):
         raise ValueError("logits_bwd and mask_bwd must be given together")
-    bce_fwd = weighted_bce(logits_fwd, mask_fwd, valid, pos_weight)
-    terms = {"bce_fwd": bce_fwd.detach()}
-    bce = bce_fwd
+    pairs = [("fwd", logits_fwd, mask_fwd, valid)]
     if logits_bwd is not None and mask_bwd is not None:
-        bce_bwd = weighted_bce(logits_bwd, mask_bwd, valid_bwd, pos_weight)
-        terms["bce_bwd"] = bce_bwd.detach()
-        bce = bce + bce_bwd
-    total = lambda_bce * bce
+        pairs.append(("bwd", logits_bwd, mask_bwd, valid_bwd))
+    terms: dict[str, Tensor] = {}
+    bce = iou = 0.0
+    for name, logits, mask, v in pairs:
+        b = weighted_bce(logits, mask, v, pos_weight)
+        terms[f"bce_{name}"] = b.detach()
+        bce = bce + b
+        if lambda_iou > 0:
+            i = soft_iou_loss(logits, mask, v)
+            terms[f"iou_{name}"] = i.detach()
+            iou = iou + i
+    total = lambda_bce * bce + lambda_iou * iou
     terms["bce"] = bce.detach()
     terms["total"] = total.detach()
     return total, terms

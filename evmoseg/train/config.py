@@ -66,6 +66,8 @@ class LossConfig(Config):
     cyc: float = 1.0
     bce: float = 1.0
     pos_weight: float = 10.0
+    # not in the paper: a soft IoU term on the masks (losses.soft_iou); 0 = off
+    iou: float = Field(0.0, ge=0)
 
 
 class TrainConfig(Config):

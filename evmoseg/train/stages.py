@@ -143,6 +143,7 @@ def segmentation_step(
         valid_bwd=valid_bwd,
         pos_weight=loss.pos_weight,
         lambda_bce=loss.bce,
+        lambda_iou=loss.iou,
     )
     if "joint" in nets:  # the EV-IMO baselines also learn depth and pose, with L_MC
         mc_total, mc_terms = _joint_mc(nets["joint"], batch, loss)

@@ -224,8 +224,9 @@ class ApplicationTables:
         if not runs:
             ours.append((NOT_ODOMETRY, *(DASH,) * 9))
         caption = (
-            "Event odometry (the pose net's window motions chained) with respect to LiDAR "
-            "odometry (KISS-ICP here; the paper used VGICP) as the reference, both in camRect0: "
+            "Event odometry (the pose net's window motions, contrast-refined, chained) with "
+            "respect to LiDAR odometry (KISS-ICP here; the paper used VGICP) as the reference, "
+            "both in camRect0: "
             "KITTI relative error (devkit protocol: segments of 100..800 m along the reference, "
             "mean over all segments), trans in %, rot in deg/100m; 'fused' = our event + LiDAR "
             "pose graph. Rows marked 'short' use shorter segment lengths (the run is under 100 m) "

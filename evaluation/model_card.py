@@ -42,11 +42,11 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
         ("flow EPE at t1 (px, sensor resolution)", _f(summary["flow_epe"], 2)),
         ("depth abs-rel (metric)", _f(summary["depth_abs_rel"])),
         (
-            "pose-net translation error per 100 ms window (m)",
+            "pose translation error per 100 ms window (m; the pose net, contrast-refined)",
             _f(summary["pose_translation_error_m"]),
         ),
         (
-            "pose-net rotation error in turns, deg (turn angle estimated / GT; drives that turn)",
+            "pose rotation error in turns, deg (turn angle estimated / GT; drives that turn)",
             f"{_f(summary.get('pose_rotation_error_deg_turning'), 2)} "
             f"({_f(summary.get('pose_rotation_ratio_turning'), 2)})",
         ),

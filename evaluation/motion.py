@@ -4,10 +4,10 @@
 (depth_flow/NNNNNN.npz written with `--set save_depth_flow=true`, windows.csv) and writes
 motion_metrics.json: flow EPE / 1PE / 3PE against the GT flow at the window end (t1 -> t0, the
 convention of the flow net), depth abs-rel / RMSE / delta<1.25 against the GT depth at t1
-(metric, and after median scaling), and the pose net's per-window relative error against the GT
-camera poses (translation m, rotation deg, per window; rotation also on turning and straight
-windows, and the net's translation and turn angle as fractions of the GT's), wherever the
-sequence's format has them.
+(metric, and after median scaling), and the per-window relative error of the reported window
+motions (the pose net's, contrast-refined unless the run turned that off) against the GT camera
+poses (translation m, rotation deg; rotation also on turning and straight windows, and the
+translation and turn angle as fractions of the GT's), wherever the sequence's format has them.
 """
 
 from __future__ import annotations

@@ -267,7 +267,7 @@ class SegmentationTables:
             f"Every metric of the main model(s) in OUT/segmentation. {SEG_PROTOCOL} "
             "Temporal consistency: IoU of consecutive predicted masks warped by GT flow (GT "
             "masks in brackets); flow EPE at sensor resolution; depth abs-rel without scaling; "
-            "pose: translation error of the pose net per window. "
+            "pose: translation error per window of the pose net's motion (contrast-refined). "
             + self._seg_caption(runs)
             + " Paper rows: the full model's published numbers (tables 2 and 4)."
         )

@@ -63,10 +63,16 @@ def score_split(
     bg = totals[2] / totals[3] if totals[3] else float("nan")
     ckpt = load_checkpoint(checkpoint)
 
-    def mean(key: str, sub: str | None = None) -> float:
-        vals = [(m["motion"].get(sub, {}) if sub else m).get(key, np.nan) for m in per_seq.values()]
-        vals = [v for v in vals if np.isfinite(v)]
-        return float(np.mean(vals)) if vals else float("nan")
+    def mean(key: str, sub: str | None = None, weight: str | None = None) -> float:
+        """Mean over sequences of a score, weighted by the count `weight` of the same dict
+        (turning windows: a drive with one turn must not count as much as one that turns)."""
+        rows = [m["motion"].get(sub, {}) if sub else m for m in per_seq.values()]
+        pairs = [(r.get(key, np.nan), r.get(weight, 0) if weight else 1) for r in rows]
+        pairs = [(v, w) for v, w in pairs if np.isfinite(v) and w > 0]
+        if not pairs:
+            return float("nan")
+        values, weights = zip(*pairs, strict=True)
+        return float(np.average(values, weights=weights))
 
     summary = {
         "split": split,
@@ -81,8 +87,12 @@ def score_split(
         "flow_epe": mean("epe", "flow"),
         "depth_abs_rel": mean("abs_rel", "depth_metric"),
         "pose_translation_error_m": mean("translation_error_m", "pose_per_window"),
-        "pose_rotation_error_deg_turning": mean("rotation_error_deg_turning", "pose_per_window"),
-        "pose_rotation_ratio_turning": mean("rotation_ratio_turning", "pose_per_window"),
+        "pose_rotation_error_deg_turning": mean(
+            "rotation_error_deg_turning", "pose_per_window", "turning_windows"
+        ),
+        "pose_rotation_ratio_turning": mean(
+            "rotation_ratio_turning", "pose_per_window", "turning_windows"
+        ),
         "per_sequence": per_seq,
         "segment_config": cfg.model_dump(mode="json"),
         "mask_threshold": checkpoint_mask_threshold(ckpt)

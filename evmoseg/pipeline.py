@@ -38,6 +38,7 @@ from evmoseg.geometry import (
     scale_intrinsics,
 )
 from evmoseg.models import ModelConfig, build_networks, push_memory
+from evmoseg.pose_refinement import PoseRefinementConfig, refine_pose
 
 log = logging.getLogger(__name__)
 
@@ -132,10 +133,10 @@ def predict_window(
 class WindowResult:
     """One window's outputs in the sensor (camRect0) view, numpy: mask_prob (H,W) in [0,1],
     mask (H,W) bool moving (mask_prob at or above the segmenter's threshold),
-    T_t0_t1 (4,4) predicted camera motion over the window, depth (h,w) m at model resolution,
-    flow (H,W,2) px at sensor resolution (None without a flow net); with `keep_inputs`, stack
-    (Nb,h,w) the event frame stack and seg_input (C,h,w) what the segmentation net saw (S_mc
-    first when the model compensates), both at model resolution."""
+    T_t0_t1 (4,4) predicted camera motion over the window (refined if the segmenter refines),
+    depth (h,w) m at model resolution, flow (H,W,2) px at sensor resolution (None without a flow
+    net); with `keep_inputs`, stack (Nb,h,w) the event frame stack and seg_input (C,h,w) what the
+    segmentation net saw (S_mc first when the model compensates), both at model resolution."""
 
     t0_us: int
     t1_us: int
@@ -154,7 +155,10 @@ class MotionSegmenter:
 
     Windows are binned at the model resolution (event coordinates scaled, none lost) and the
     mask is resized back to the sensor resolution. `mask_threshold` turns the probability into
-    the mask (a checkpoint stores the one its validation split scored best).
+    the mask (a checkpoint stores the one its validation split scored best). With
+    `pose_refinement`, the reported window motion is the pose net's refined by contrast
+    maximisation on the pixels the mask calls static (`evmoseg.pose_refinement`); the
+    segmentation net's input keeps the net's own pose, which it was trained with.
     """
 
     def __init__(
@@ -166,11 +170,13 @@ class MotionSegmenter:
         model_resolution: tuple[int, int] | None = None,
         device: str | torch.device = "cpu",
         mask_threshold: float = DEFAULT_MASK_THRESHOLD,
+        pose_refinement: PoseRefinementConfig | None = None,
     ):
         if not 0.0 < mask_threshold < 1.0:
             raise EvmosegError(f"mask_threshold must lie in (0, 1), got {mask_threshold}")
         self.cfg, self.device = cfg, torch.device(device)
         self.mask_threshold = mask_threshold
+        self.pose_refinement = pose_refinement
         self.nets = {k: v.to(self.device).eval() for k, v in nets.items()}
         self.sensor_resolution = tuple(sensor_resolution)
         self.model_resolution = tuple(model_resolution or sensor_resolution)
@@ -189,6 +195,7 @@ class MotionSegmenter:
         device: str | torch.device = "cpu",
         tam_memory: int | None = None,
         mask_threshold: float | None = None,
+        pose_refinement: PoseRefinementConfig | None = None,
     ) -> MotionSegmenter:
         """Rebuild the networks from a checkpoint's own model config and load their weights;
         tam_memory and mask_threshold default to the checkpoint's (0.5 for old checkpoints)."""
@@ -208,7 +215,14 @@ class MotionSegmenter:
         if mask_threshold is None:
             mask_threshold = checkpoint_mask_threshold(ckpt)
         return cls(
-            nets, cfg, K_sensor, sensor_resolution, tuple(resolution), device, mask_threshold
+            nets,
+            cfg,
+            K_sensor,
+            sensor_resolution,
+            tuple(resolution),
+            device,
+            mask_threshold,
+            pose_refinement,
         )
 
     def reset(self) -> None:
@@ -246,7 +260,12 @@ class MotionSegmenter:
             f = F.interpolate(pred.flow, (H, W), mode="bilinear", align_corners=False)[0]
             f = f / torch.tensor([self.sx, self.sy], device=f.device)[:, None, None]
             flow = f.permute(1, 2, 0).cpu().numpy()
-        T = exp_se3(pred.xi)[0].cpu().numpy().astype(np.float64) if pred.xi is not None else None
+        xi = pred.xi
+        gt_motion = oracle is not None and oracle.T_t0_t1 is not None
+        if self.pose_refinement and xi is not None and pred.depth is not None and not gt_motion:
+            moving = torch.sigmoid(pred.logits) >= self.mask_threshold
+            xi = refine_pose(stack, pred.depth, xi, self.K, moving, self.pose_refinement)
+        T = exp_se3(xi)[0].cpu().numpy().astype(np.float64) if xi is not None else None
         depth = pred.depth[0, 0].cpu().numpy() if pred.depth is not None else None
         prob = prob[0, 0].cpu().numpy()
         result = WindowResult(

@@ -2,7 +2,8 @@
 
 Writes OUT/S/segmentation/: masks/NNNNNN.png (uint8, 255 = moving, camRect0 resolution),
 timestamps.txt (window ends, microseconds), odometry_events.txt (TUM: the pose net's window
-motions chained in camRect0, seconds), depth_flow/NNNNNN.npz on request, config.yaml, run.json
+motions, refined by contrast maximisation unless pose_refinement.iterations=0, chained in
+camRect0, seconds), depth_flow/NNNNNN.npz on request, config.yaml, run.json
 (checkpoint and its SHA-256, config) and done.json. The run resumes: finished windows are kept
 (their poses in windows.csv) when run.json names the same checkpoint content and config (else it
 starts over), the temporal memory is rebuilt from the windows before the first missing one, and
@@ -28,6 +29,7 @@ from evmoseg.config import Config
 from evmoseg.data.windows import SlicerConfig, window_bounds
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open, atomic_path
+from evmoseg.pose_refinement import PoseRefinementConfig
 
 log = logging.getLogger(__name__)
 DEFAULT_CHECKPOINT = (
@@ -46,6 +48,9 @@ class SegmentConfig(Config):
     oracle_motion: bool = False  # GT depth + pose for the motion compensation (upper bound)
     oracle_flow: bool = False  # GT flow instead of the flow net
     oracle_tolerance_us: int = 5000  # how far the GT may be from the window's ends
+    # the pose net's window motions refined by contrast maximisation for odometry_events.txt
+    # (pose_refinement.iterations=0: the net's own)
+    pose_refinement: PoseRefinementConfig = PoseRefinementConfig()
     device: str = "cpu"
 
 
@@ -110,7 +115,13 @@ def segment_sequence(
     seg_dir = out / (name or seq.name) / "segmentation"
     gt = ground_truth(seq)
     segmenter = MotionSegmenter.from_checkpoint(
-        checkpoint, gt.K, seq.resolution, cfg.device, cfg.tam_memory, cfg.mask_threshold
+        checkpoint,
+        gt.K,
+        seq.resolution,
+        cfg.device,
+        cfg.tam_memory,
+        cfg.mask_threshold,
+        cfg.pose_refinement,
     )
     (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
     (seg_dir / "done.json").unlink(missing_ok=True)

@@ -16,8 +16,10 @@ from evmoseg.checkpoint import load_checkpoint
 from evmoseg.data import open_sequence
 from evmoseg.errors import DataError, EvmosegError
 from evmoseg.events import empty_events
+from evmoseg.geometry import log_se3
 from evmoseg.models import build_networks, lite_config
 from evmoseg.pipeline import MotionSegmenter, Oracle
+from evmoseg.pose_refinement import PoseRefinementConfig
 from evmoseg.segment import SegmentConfig, segment_sequence
 
 
@@ -55,6 +57,21 @@ def test_stream_memory_and_odd_resolution():
     assert np.array_equal(r1_strict.mask, r1_strict.mask_prob >= 0.9)
     empty = s.step(empty_events(), 200_000, 300_000)  # an empty window is a window
     assert empty.num_events == 0 and np.isfinite(empty.mask_prob).all()
+
+
+def test_pose_refinement_changes_the_reported_heading_and_speed_only():
+    events = random_events(3000, 100, 75)
+    plain = segmenter().step(events, 0, 100_000)
+    s = segmenter()
+    s.pose_refinement = PoseRefinementConfig(iterations=5)
+    refined = s.step(events, 0, 100_000)
+    assert np.array_equal(plain.mask_prob, refined.mask_prob)  # the masks keep the net's pose
+    xi0, xi = (log_se3(torch.from_numpy(r.T_t0_t1)[None])[0].numpy() for r in (plain, refined))
+    assert not np.allclose(xi, xi0)
+    np.testing.assert_allclose(xi[[0, 2]], xi0[[0, 2]], atol=1e-6)
+    np.testing.assert_allclose(
+        xi[3:] / np.linalg.norm(xi[3:]), xi0[3:] / np.linalg.norm(xi0[3:]), atol=1e-5
+    )
 
 
 def test_model_resolution_differs_from_sensor():

@@ -41,7 +41,7 @@ class KissIcpConfig(Config):
 
 
 class EventsOdometryConfig(Config):
-    """The pose net's window motions: OUT/S/segmentation/odometry_events.txt.
+    """The pose net's (contrast-refined) window motions: OUT/S/segmentation/odometry_events.txt.
 
     results: folder holding S/segmentation (None: masks.results, else the output folder); when
     it has no finished segmentation and `segment` is true, the sequence is segmented there with

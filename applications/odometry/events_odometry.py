@@ -2,7 +2,8 @@
 
 `python -m evmoseg.segment` (or `segment_sequence`) writes OUT/S/segmentation/odometry_events.txt:
 TUM poses T_world_camRect0 at the sequence start and at every window end (10 Hz for 100 ms
-windows), the window motions T_t0_t1 chained. The folder counts as finished once done.json
+windows), the window motions T_t0_t1 (the pose net's, refined by contrast maximisation unless
+the run set pose_refinement.iterations=0) chained. The folder counts as finished once done.json
 exists. This reader keeps rows with NaN or inf (a diverged network) so that the pipeline can
 flag the affected windows instead of rejecting the whole source.
 """

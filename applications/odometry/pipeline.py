@@ -3,7 +3,8 @@
 1. LiDAR odometry: KISS-ICP on the scans with per-point deskew; in the same pass a twin instance
    gets the scans without the points on moving objects (the motion mask of the window covering
    the time the camera's view was swept, applications.lidar_filter).
-2. Events odometry: the pose net's window motions (OUT/S/segmentation/odometry_events.txt).
+2. Events odometry: the pose net's window motions, refined by contrast maximisation
+   (OUT/S/segmentation/odometry_events.txt).
 3. Keys at the window ends; LiDAR poses moved into camRect0 and SE(3)-interpolated to them.
 4. GTSAM pose graph: LiDAR and event between factors on the same keys (applications.odometry.
    pose_graph), diverged motions flagged and down-weighted.

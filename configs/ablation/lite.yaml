@@ -9,7 +9,9 @@ schedule:
   - optim.augment_off_last_epochs=1
   - init=[checkpoints/evmoseg-lite-synthetic.pt]
   - init_nets=[depth, pose, flow]
-  # the stored rows' data and recipe: the 16 sequences, inputs recomputed at every step
+  # the stored rows' data and recipe: the 16 sequences, inputs recomputed at every step, the
+  # paper's loss (no soft IoU term)
+  - loss.iou=0.0
   - data.train=[synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05]
   - cache_inputs=false
 split: test

@@ -244,8 +244,10 @@ class MotionSegmenter:
         t1_us: int,
         oracle: Oracle | None = None,
         keep_inputs: bool = False,
+        refine_motion: bool = True,
     ) -> WindowResult:
-        """Process one window (any number of events, including none)."""
+        """Process one window (any number of events, including none); refine_motion=False
+        skips the pose refinement (a window stepped only to rebuild the memory)."""
         stack = self.stack(events, t0_us, t1_us)
         pred = predict_window(self.nets, self.cfg, stack, self.K, self.memory, oracle)
         if not torch.isfinite(pred.logits).all():
@@ -262,7 +264,8 @@ class MotionSegmenter:
             flow = f.permute(1, 2, 0).cpu().numpy()
         xi = pred.xi
         gt_motion = oracle is not None and oracle.T_t0_t1 is not None
-        if self.pose_refinement and xi is not None and pred.depth is not None and not gt_motion:
+        refine = refine_motion and self.pose_refinement is not None
+        if refine and xi is not None and pred.depth is not None and not gt_motion:
             moving = torch.sigmoid(pred.logits) >= self.mask_threshold
             xi = refine_pose(stack, pred.depth, xi, self.K, moving, self.pose_refinement)
         T = exp_se3(xi)[0].cpu().numpy().astype(np.float64) if xi is not None else None

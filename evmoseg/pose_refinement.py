@@ -16,6 +16,8 @@ synthetic drives, so the default is the planar-vehicle subset.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import torch
 import torch.nn.functional as F
 from pydantic import Field
@@ -31,7 +33,8 @@ class PoseRefinementConfig(Config):
 
     iterations: int = Field(40, ge=0)  # Adam steps per window
     lr: float = Field(0.2, gt=0)  # in the step units below
-    rotation_axes: list[int] = [1]  # camera axes (0 x right, 1 y down, 2 z forward) refined
+    # camera axes whose rotation is refined: 0 x right, 1 y down, 2 z forward
+    rotation_axes: list[Literal[0, 1, 2]] = [1]
     speed: bool = True  # also refine the translation's length (direction kept)
     rotation_step_rad: float = Field(0.01, gt=0)  # one unit of the rotation parameters
     log_speed_step: float = Field(0.1, gt=0)  # one unit of the log-length parameter
@@ -64,8 +67,6 @@ def refine_pose(
     """
     if cfg.iterations == 0 or (not cfg.rotation_axes and not cfg.speed):
         return xi
-    if any(a not in (0, 1, 2) for a in cfg.rotation_axes):
-        raise ValueError(f"rotation_axes must be among 0, 1, 2, got {cfg.rotation_axes}")
     stack, depth, xi = stack.detach().float(), depth.detach().float(), xi.detach().float()
     static = torch.ones_like(depth, dtype=torch.bool)
     if moving is not None:

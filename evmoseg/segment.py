@@ -139,7 +139,8 @@ def segment_sequence(
         log.info("%s: resuming after %d of %d windows", seg_dir, done, len(windows))
     # the memory of the first new window comes from the windows just before it
     for t0, t1 in windows[max(0, done - segmenter.cfg.tam_memory) : done]:
-        segmenter.step(seq.events(t0, t1), t0, t1, _oracle(seq, gt, t0, t1, segmenter, cfg))
+        oracle = _oracle(seq, gt, t0, t1, segmenter, cfg)
+        segmenter.step(seq.events(t0, t1), t0, t1, oracle, refine_motion=False)
     with open(seg_dir / "windows.csv", "a", newline="") as f:
         writer = csv.writer(f)
         for k, (t0, t1) in enumerate(

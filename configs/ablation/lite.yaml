@@ -10,8 +10,9 @@ schedule:
   - init=[checkpoints/evmoseg-lite-synthetic.pt]
   - init_nets=[depth, pose, flow]
   # the stored rows' data and recipe: the 16 sequences, inputs recomputed at every step, the
-  # paper's loss (no soft IoU term)
+  # paper's loss (no soft IoU term), one previous window as the memory
   - loss.iou=0.0
+  - model.tam_memory=1
   - data.train=[synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05]
   - cache_inputs=false
 split: test

@@ -52,7 +52,8 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
         ),
     ]
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
-    tam = "on" if model.tam else "off"
+    windows = "window" if model.tam_memory == 1 else "windows"
+    tam = f"on (memory: {model.tam_memory} previous {windows})" if model.tam else "off"
     threshold = checkpoint_mask_threshold(ckpt)
     val = ckpt.get("metrics") or {}
     if "val_threshold" in val:

@@ -229,3 +229,5 @@ def test_model_card_from_scores(tiny_data, tiny_checkpoint, tmp_path):
     assert f"{summary['iou']:.3f}" in card and "va" in card and "2 steps per stage" in card
     threshold = load_checkpoint(tiny_checkpoint)["mask_threshold"]
     assert f"probability reaches {threshold:.2f}: the threshold that scored best" in card
+    memory = load_checkpoint(tiny_checkpoint)["model_config"]["tam_memory"]
+    assert f"temporal attention on (memory: {memory} previous window" in card

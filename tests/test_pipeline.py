@@ -227,7 +227,7 @@ def test_model_card_from_scores(tiny_data, tiny_checkpoint, tmp_path):
     summary = score_split(tiny_data, "val", tiny_checkpoint, tmp_path, progress=False)
     card = model_card(tiny_checkpoint, summary, "2 steps per stage")
     assert f"{summary['iou']:.3f}" in card and "va" in card and "2 steps per stage" in card
-    threshold = load_checkpoint(tiny_checkpoint)["mask_threshold"]
+    ckpt = load_checkpoint(tiny_checkpoint)
+    threshold, memory = ckpt["mask_threshold"], ckpt["model_config"]["tam_memory"]
     assert f"probability reaches {threshold:.2f}: the threshold that scored best" in card
-    memory = load_checkpoint(tiny_checkpoint)["model_config"]["tam_memory"]
     assert f"temporal attention on (memory: {memory} previous window" in card

@@ -245,6 +245,7 @@ def test_segmentation_net_memory():
         none, empty = net(x, None), net(x, [])
         torch.testing.assert_close(none.logits, empty.logits)
         memory = push_memory(None, none.hidden, cfg.tam_memory)
+        torch.testing.assert_close(net.memory_state(x), none.hidden)  # the encoder-only path
         one = net(x, memory)
         three = net(x, [torch.randn_like(none.hidden) for _ in range(3)])
         other = net(x, [torch.randn_like(none.hidden)])

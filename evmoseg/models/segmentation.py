@@ -45,6 +45,11 @@ class SegmentationNet(nn.Module):
         tam = TemporalAttention(cfg.bottleneck_channels, cfg.tam_heads) if cfg.tam else None
         self.unet = model_unet(cfg, in_channels, 1, tam)
 
+    def memory_state(self, x: Tensor) -> Tensor:
+        """x: (B, in_channels, H, W) -> its `hidden` (B, C, h, w) from the encoder alone: what a
+        window contributes to the memory, without the cost of the decoder."""
+        return self.unet.encode(x)[-1]
+
     def forward(self, x: Tensor, memory: Sequence[Tensor] | None = None) -> SegmentationOutput:
         """x: (B, in_channels, H, W); memory: previous steps' `hidden`, each (B, C, h, w),
         most recent last; None or [] at the first window (temporal attention is then skipped)."""

@@ -21,7 +21,7 @@ from evmoseg.losses.stages import (
     segmentation_loss,
 )
 from evmoseg.models import ModelConfig
-from evmoseg.pipeline import predict_window
+from evmoseg.pipeline import predict_window, segmentation_input
 from evmoseg.train.config import LossConfig
 
 
@@ -125,11 +125,13 @@ def segmentation_step(
     else:
         K = batch["K"]
         memory = []
-        if model.tam and "prev_stacks" in batch:
+        # the joint EV-IMO baselines have no temporal attention: no memory to compute
+        if model.tam and "prev_stacks" in batch and "joint" not in nets:
             with torch.no_grad():  # truncated: the memory is an input, as at inference
                 for k in range(batch["prev_stacks"].shape[1]):
-                    prev = batch["prev_stacks"][:, k]
-                    memory.append(predict_window(nets, model, prev, K).hidden)
+                    prev = segmentation_input(nets, model, batch["prev_stacks"][:, k], K)
+                    # encoder only: the memory is the bottleneck, the decoder's output unused
+                    memory.append(nets["segmentation"].memory_state(prev.seg_input))
         logits_fwd = predict_window(nets, model, batch["stack"], K, memory).logits
         logits_bwd = predict_window(nets, model, batch["stack_rev"], K).logits
     valid_fwd = _per_sample(batch["mask_fwd_valid"], batch["has_mask_fwd"])
@@ -158,7 +160,7 @@ def _cached_forward(seg: nn.Module, model: ModelConfig, batch: dict[str, Tensor]
     if model.tam and "prev_seg_inputs" in batch:
         with torch.no_grad():
             prev = batch["prev_seg_inputs"]
-            memory = [seg(prev[:, k]).hidden for k in range(prev.shape[1])]
+            memory = [seg.memory_state(prev[:, k]) for k in range(prev.shape[1])]
     return seg(batch["seg_input"], memory).logits, seg(batch["seg_input_rev"]).logits
 
 

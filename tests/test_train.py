@@ -172,9 +172,12 @@ def test_init_refuses_other_output_scales(tiny_data, tiny_checkpoint, tmp_path):
 
 
 @pytest.mark.slow
-def test_ddp_two_processes_gloo(tiny_data, tmp_path):
-    """torchrun with two CPU processes (gloo): both ranks agree, rank 0 writes the checkpoint."""
-    cfg = tiny_train_config(tiny_data, tmp_path / "ddp", "optical_flow", "optim.max_steps=3")
+@pytest.mark.parametrize("stage", ["optical_flow", "segmentation"])
+def test_ddp_two_processes_gloo(tiny_data, tiny_checkpoint, tmp_path, stage):
+    """torchrun with two CPU processes (gloo): both ranks agree, rank 0 writes the checkpoint;
+    the segmentation stage with the temporal attention's memory windows (through the wrapper)."""
+    init = [f"init=[{tiny_checkpoint}]", "model.tam=true"] if stage == "segmentation" else []
+    cfg = tiny_train_config(tiny_data, tmp_path / "ddp", stage, "optim.max_steps=3", *init)
     save_config(cfg, tmp_path / "ddp.yaml")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [

@@ -130,8 +130,7 @@ def segmentation_step(
             with torch.no_grad():  # truncated: the memory is an input, as at inference
                 for k in range(batch["prev_stacks"].shape[1]):
                     prev = segmentation_input(nets, model, batch["prev_stacks"][:, k], K)
-                    # encoder only: the memory is the bottleneck, the decoder's output unused
-                    memory.append(nets["segmentation"].memory_state(prev.seg_input))
+                    memory.append(_memory_state(nets["segmentation"], prev.seg_input))
         logits_fwd = predict_window(nets, model, batch["stack"], K, memory).logits
         logits_bwd = predict_window(nets, model, batch["stack_rev"], K).logits
     valid_fwd = _per_sample(batch["mask_fwd_valid"], batch["has_mask_fwd"])
@@ -160,8 +159,14 @@ def _cached_forward(seg: nn.Module, model: ModelConfig, batch: dict[str, Tensor]
     if model.tam and "prev_seg_inputs" in batch:
         with torch.no_grad():
             prev = batch["prev_seg_inputs"]
-            memory = [seg.memory_state(prev[:, k]) for k in range(prev.shape[1])]
+            memory = [_memory_state(seg, prev[:, k]) for k in range(prev.shape[1])]
     return seg(batch["seg_input"], memory).logits, seg(batch["seg_input_rev"]).logits
+
+
+def _memory_state(seg: nn.Module, x: Tensor) -> Tensor:
+    """A previous window's memory entry from the encoder alone (the decoder's output is unused);
+    through a DistributedDataParallel wrapper to its module (no gradient: nothing to sync)."""
+    return getattr(seg, "module", seg).memory_state(x)
 
 
 def _joint_mc(net: nn.Module, batch: dict[str, Tensor], loss: LossConfig):

@@ -42,9 +42,11 @@ def compute_inputs(
     num_workers: int = 0,
 ) -> dict[str, Tensor]:
     """The segmentation inputs of every window of `windows` (with stacks, no augmentation):
-    seg_input, seg_input_rev (N, C, H, W) and, with history, prev_seg_inputs (N, history, C, H,
-    W), float32 on the CPU. The networks must be in eval mode (they are frozen). A previous
-    window that is itself one of the windows (consecutive windows) reuses its inputs."""
+    seg_input, seg_input_rev (N, C, H, W) float32 on the CPU and, with history, the memory's
+    inputs as prev_index (N, history) int64 rows of seg_input (consecutive windows share them,
+    so each is stored once) or, from N on, of prev_extra (M, C, H, W): previous windows that are
+    not windows of the list (before the recording starts: an empty stack). The networks must be
+    in eval mode (they are frozen)."""
     if windows.augment:
         raise ValueError("the cached inputs are computed on unaugmented windows")
     history = windows.config.history
@@ -74,19 +76,21 @@ def compute_inputs(
         [at.get((w.seq, w.t0_us - k * span)) for k in range(history, 0, -1)]
         for w in windows.windows
     ]
+    n = len(windows)
     missing = [i for i, js in enumerate(earlier) if None in js]
-    prev = torch.zeros((len(windows), history, *out["seg_input"].shape[1:]))
-    for i, js in enumerate(earlier):
-        for k, j in enumerate(js):
-            if j is not None:
-                prev[i, k] = out["seg_input"][j]
-    if missing:  # before the recording starts (an empty stack) or not a window of the list
-        (computed,) = run(Subset(windows, missing), ("prev_stacks",))
-        for i, x in zip(missing, computed, strict=True):
-            for k, j in enumerate(earlier[i]):
-                if j is None:
-                    prev[i, k] = x[k]
-    out["prev_seg_inputs"] = prev
+    extra = torch.zeros((0, *fwd.shape[1:]))
+    if missing:
+        (extra,) = run(Subset(windows, missing), ("prev_stacks",))  # (M', history, C, H, W)
+        extra = extra.flatten(0, 1)
+    row = {i: r for r, i in enumerate(missing)}  # window -> its history rows in extra
+    index = torch.tensor(
+        [
+            [n + row[i] * history + k if j is None else j for k, j in enumerate(js)]
+            for i, js in enumerate(earlier)
+        ],
+        dtype=torch.long,
+    ).reshape(n, history)
+    out["prev_index"], out["prev_extra"] = index, extra
     return out
 
 
@@ -110,7 +114,7 @@ class CachedInputDataset(Dataset):
         if windows.stacks:
             raise ValueError("the windows of cached inputs come without stacks")
         for key, value in inputs.items():
-            if len(value) != len(windows):
+            if key != "prev_extra" and len(value) != len(windows):
                 raise ValueError(f"{key}: {len(value)} cached windows for {len(windows)}")
         self.windows, self.inputs, self.has_flow = windows, inputs, has_flow
 
@@ -128,17 +132,26 @@ class CachedInputDataset(Dataset):
     def augment(self, on: bool) -> None:
         self.windows.augment = on
 
+    def _input(self, row: int) -> Tensor:
+        """(C, H, W) cached input of a row of prev_index: seg_input, then prev_extra."""
+        own = self.inputs["seg_input"]
+        return own[row] if row < len(own) else self.inputs["prev_extra"][row - len(own)]
+
     def __getitem__(self, index: int) -> dict[str, Tensor]:
         sample = self.windows[index]
+        x = {"seg_input": self.inputs["seg_input"][index]}
+        x["seg_input_rev"] = self.inputs["seg_input_rev"][index]
+        if "prev_index" in self.inputs:  # (history, C, H, W), oldest first
+            rows = self.inputs["prev_index"][index].tolist()
+            x["prev_seg_inputs"] = torch.stack([self._input(r) for r in rows])
         if not self.windows.augment:
-            return {**sample, **{k: v[index] for k, v in self.inputs.items()}}
+            return {**sample, **x}
         tf = self.windows.model_grid_transform(index)
-        for key, value in self.inputs.items():
-            x = value[index]
+        for key, value in x.items():
             if key == "prev_seg_inputs":
-                sample[key] = torch.stack([resample_input(p, tf, self.has_flow) for p in x])
+                sample[key] = torch.stack([resample_input(p, tf, self.has_flow) for p in value])
             else:
-                sample[key] = resample_input(x, tf, self.has_flow)
+                sample[key] = resample_input(value, tf, self.has_flow)
         return sample
 
 

@@ -44,9 +44,9 @@ def compute_inputs(
     """The segmentation inputs of every window of `windows` (with stacks, no augmentation):
     seg_input, seg_input_rev (N, C, H, W) float32 on the CPU and, with history, the memory's
     inputs as prev_index (N, history) int64 rows of seg_input (consecutive windows share them,
-    so each is stored once) or, from N on, of prev_extra (M, C, H, W): previous windows that are
-    not windows of the list (before the recording starts: an empty stack). The networks must be
-    in eval mode (they are frozen)."""
+    so each is stored once) or, from N on, of prev_extra (M * history, C, H, W): the memory
+    inputs of the M windows whose previous windows are not all windows of the list (before the
+    recording starts: an empty stack). The networks must be in eval mode (they are frozen)."""
     if windows.augment:
         raise ValueError("the cached inputs are computed on unaugmented windows")
     history = windows.config.history

@@ -18,7 +18,9 @@ data:
   windows:
     resolution: [160, 120]
     augment: {enabled: true, scale: [0.9, 1.2], crop: [128, 96], hflip: 0.5}
-  num_workers: 1
+  # the cached inputs are in this process's memory: on 2 cores a loader worker only contends with
+  # the compute threads (353 -> 263 ms per step on 2 sequences without it)
+  num_workers: 0
 optim:
   lr: 0.0003
   epochs: 24

@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.evmoseg-installed
 
-.PHONY: setup demo test lint bench system-deps train-lite ablation-lite results-lite
+.PHONY: setup demo test lint bench system-deps train-lite train-paper-synthetic ablation-lite results-lite
 
 setup: system-deps $(STAMP)
 
@@ -56,6 +56,21 @@ train-lite: setup
 	OMP_NUM_THREADS=1 $(PY) -m evmoseg.train --config $(LITE)/optical_flow.yaml --no-progress & of=$$!; \
 	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
 	$(PY) -m evmoseg.train --config $(LITE)/segmentation.yaml
+
+# The paper's architecture (ResNet34) on a subset of the synthetic world, for one GPU lent for about
+# 15 minutes: each stage stops at its optim.max_minutes, then the test split is scored
+# (out/segmentation/paper_synthetic). No set-up step: where pip cannot reach the registry, run it
+# with the package importable, e.g. make train-paper-synthetic PY=python3.
+PAPER_SYN := configs/train/paper_synthetic
+DEVICE ?= cuda
+train-paper-synthetic:
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset_small.yaml --jobs 12 --no-progress
+	$(PY) -m evmoseg.train --config $(PAPER_SYN)/motion_compensation.yaml --no-progress & mc=$$!; \
+	$(PY) -m evmoseg.train --config $(PAPER_SYN)/optical_flow.yaml --no-progress & of=$$!; \
+	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
+	$(PY) -m evmoseg.train --config $(PAPER_SYN)/segmentation.yaml --no-progress
+	$(PY) -m evmoseg.export --checkpoint out/train/paper_synthetic/segmentation/best.pt --out out/paper-synthetic.pt
+	$(PY) -m evaluation.split --split test --checkpoint out/paper-synthetic.pt --out out/segmentation/paper_synthetic --device $(DEVICE) --no-progress
 
 # The paper's table 4 and the EV-IMO-style rows of table 1: train each row with the short schedule
 # of configs/ablation/lite.yaml on the shipped checkpoint's depth, pose and flow networks and score

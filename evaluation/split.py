@@ -112,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--split", default="test")
     parser.add_argument("--checkpoint", required=True)
     parser.add_argument("--out", required=True)
+    parser.add_argument("--device", default="cpu", help="torch device of the networks")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--debug", action="store_true")
     return parser
@@ -126,6 +127,7 @@ def main(args: argparse.Namespace) -> int:
         Path(args.checkpoint),
         Path(args.out),
         not args.no_progress,
+        device=args.device,
     )
     keys = (
         "iou",

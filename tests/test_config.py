@@ -75,7 +75,7 @@ def test_shipped_train_configs_load():
     from evmoseg.train.config import TrainConfig
 
     files = sorted((CONFIG_DIR / "train").glob("*/*.yaml"))
-    assert len(files) == 9  # lite, paper, evimo: three stages each
+    assert len(files) == 12  # lite, paper, paper_synthetic, evimo: three stages each
     for path in files:
         cfg = load_config(TrainConfig, path)
         assert cfg.data.train and set(cfg.data.train).isdisjoint(cfg.data.val)
@@ -95,3 +95,12 @@ def test_stages_of_a_variant_agree_on_output_scales():
             for path in variant.glob("*.yaml")
         }
         assert len(set(scales.values())) == 1, (variant.name, scales)
+
+
+def test_small_dataset_is_a_subset_of_the_full_one():
+    """Same names, profiles and seeds: a machine with the full splits has the small ones too."""
+    full = yaml.safe_load((CONFIG_DIR / "sim/dataset.yaml").read_text())
+    small = yaml.safe_load((CONFIG_DIR / "sim/dataset_small.yaml").read_text())
+    assert small["resolution"] == full["resolution"] and small["duration_s"] == full["duration_s"]
+    for split, entries in small["splits"].items():
+        assert entries and all(e in full["splits"][split] for e in entries), split

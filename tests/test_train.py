@@ -13,10 +13,10 @@ from conftest import tiny_train_config
 from torch.utils.data import DataLoader
 
 from evmoseg.checkpoint import load_checkpoint
-from evmoseg.config import save_config
+from evmoseg.config import CONFIG_DIR, load_config, save_config
 from evmoseg.data.windows_dataset import WindowDataset
 from evmoseg.errors import ConfigError, DataError
-from evmoseg.train.config import OptimConfig
+from evmoseg.train.config import OptimConfig, TrainConfig
 from evmoseg.train.loop import build_nets, learning_rate, resolve_sequences, stage_loss, train
 
 
@@ -51,6 +51,49 @@ def test_resume_is_exact(tiny_data, tmp_path):
     assert ckpt["model_config"]["encoder"] == "resnet18"
     assert (tmp_path / "b/config.yaml").is_file() and (tmp_path / "b/metrics.csv").is_file()
     assert (tmp_path / "b/val.csv").read_text().startswith("step,epoch,val_loss")
+
+
+def test_time_budget_stops_after_the_step_past_it(tiny_data, tmp_path):
+    cfg = tiny_train_config(
+        tiny_data, tmp_path, "optical_flow", "optim.epochs=5", "optim.max_minutes=1e-9"
+    )
+    result = train(cfg, progress=False)
+    assert result.steps == 1 and result.best.is_file()
+    assert load_checkpoint(result.last)["step"] == 1
+    assert (tmp_path / "val.csv").read_text().splitlines()[1].startswith("1,0,")
+
+
+@pytest.mark.slow
+def test_paper_synthetic_recipe_runs_its_three_stages(tiny_data, tmp_path):
+    """configs/train/paper_synthetic (the ResNet34 architecture as configured) on tiny data."""
+    init = []
+    for stage in ("motion_compensation", "optical_flow", "segmentation"):
+        cfg = load_config(
+            TrainConfig,
+            CONFIG_DIR / f"train/paper_synthetic/{stage}.yaml",
+            [
+                f"data.root={tiny_data}",
+                "data.train=[ta,tb]",
+                "data.val=[va]",
+                "data.windows.resolution=[64,64]",
+                "data.windows.augment.enabled=false",
+                "data.num_workers=0",
+                "optim.batch_size=2",
+                "optim.max_steps=1",
+                f"init=[{','.join(map(str, init))}]",
+                f"out_dir={tmp_path / stage}",
+            ],
+        )
+        assert cfg.model.encoder == "resnet34" and cfg.optim.max_minutes
+        result = train(cfg, progress=False)
+        assert result.steps == 1
+        init.append(result.best)
+    assert set(load_checkpoint(init[-1])["trained_nets"]) == {
+        "depth",
+        "pose",
+        "flow",
+        "segmentation",
+    }
 
 
 def test_channels_last_changes_the_layout_not_the_result(tiny_data, tmp_path):

@@ -38,7 +38,9 @@ class TrainDataConfig(Config):
 
 class OptimConfig(Config):
     """The paper: Adam 1e-4, 50 epochs, batch 8 (doubled by the reversed windows inside the
-    losses), augmentations off for the last 5 epochs. max_steps caps a run (CPU budgets).
+    losses), augmentations off for the last 5 epochs. max_steps caps a run (CPU budgets);
+    max_minutes caps its training time (a device lent for minutes): the run stops after the first
+    step past it, validates and checkpoints as at max_steps (a resumed run gets it afresh).
     `cosine` decays the rate from lr to min_lr over the epochs (short CPU schedules); the paper
     keeps it constant."""
 
@@ -50,6 +52,7 @@ class OptimConfig(Config):
     augment_off_last_epochs: int = Field(5, ge=0)
     grad_clip: float | None = 10.0
     max_steps: int | None = None
+    max_minutes: float | None = Field(None, gt=0)
 
 
 class LossConfig(Config):

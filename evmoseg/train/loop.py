@@ -13,6 +13,7 @@ import logging
 import math
 import os
 import random
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -366,7 +367,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
     log_path = out / "metrics.csv"
     max_steps = cfg.optim.max_steps or steps_per_epoch * cfg.optim.epochs
     bar = tqdm(total=max_steps, initial=step, disable=not progress or rank != 0, desc=cfg.stage)
-    while epoch < cfg.optim.epochs and step < max_steps:
+    budget = cfg.optim.max_minutes
+    deadline = time.monotonic() + 60 * budget if budget else None
+    out_of_time = False
+    while epoch < cfg.optim.epochs and step < max_steps and not out_of_time:
         train_ds.set_epoch(epoch)
         train_ds.augment = windows.augment.enabled and (
             epoch < cfg.optim.epochs - cfg.optim.augment_off_last_epochs
@@ -400,11 +404,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
                 bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
             if step % cfg.checkpoint_every_steps == 0:
                 checkpoint(last_path, metrics)
-            if step >= max_steps or step % steps_per_epoch == 0:
+            out_of_time = _past(deadline, world, device)
+            if out_of_time or step >= max_steps or step % steps_per_epoch == 0:
                 break
         if step % steps_per_epoch == 0:
             epoch += 1
-        if val_loader is not None and (step % steps_per_epoch == 0 or step >= max_steps):
+        last_step = out_of_time or step >= max_steps
+        if val_loader is not None and (step % steps_per_epoch == 0 or last_step):
             metrics = validate(cfg, nets, val_loader, device)
             if rank == 0:
                 _append_csv(out / "val.csv", {"step": step, "epoch": epoch, **metrics})
@@ -413,11 +419,23 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
                 checkpoint(best_path, metrics)
         checkpoint(last_path, metrics)
     bar.close()
+    if out_of_time:
+        log.info("stage %s: training time of %g min spent at step %d", cfg.stage, budget, step)
     if val_loader is None and rank == 0:  # nothing to select on: the last weights are the best
         checkpoint(best_path, metrics)
     if world > 1:
         dist.barrier()
     return TrainResult(step, epoch, metrics, last_path, best_path)
+
+
+def _past(deadline: float | None, world: int, device: torch.device) -> bool:
+    """Whether the time budget is spent; rank 0's clock decides for every rank."""
+    if deadline is None:
+        return False
+    flag = torch.tensor([float(time.monotonic() > deadline)], device=device)
+    if world > 1:
+        dist.broadcast(flag, 0)
+    return bool(flag.item())
 
 
 def _cached(cfg: TrainConfig, nets, windows: WindowDataset, device) -> CachedInputDataset:

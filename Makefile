@@ -47,14 +47,18 @@ bench: setup
 	$(PY) benchmarks/odometry_backend.py
 	$(PY) benchmarks/training_step.py
 
+# The first two training stages of config folder $(1) side by side (they are independent), each
+# command prefixed by $(2); fails if either fails.
+first_two_stages = $(2) $(PY) -m evmoseg.train --config $(1)/motion_compensation.yaml --no-progress & mc=$$!; \
+	$(2) $(PY) -m evmoseg.train --config $(1)/optical_flow.yaml --no-progress & of=$$!; \
+	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
+
 # The lite model on the synthetic splits: generate the data (resumable), then the three stages.
-# The first two stages are independent: one core each (faster than two threads each in turn).
+# The first two: one core each (faster than two threads each in turn).
 LITE := configs/train/lite
 train-lite: setup
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
-	OMP_NUM_THREADS=1 $(PY) -m evmoseg.train --config $(LITE)/motion_compensation.yaml --no-progress & mc=$$!; \
-	OMP_NUM_THREADS=1 $(PY) -m evmoseg.train --config $(LITE)/optical_flow.yaml --no-progress & of=$$!; \
-	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
+	$(call first_two_stages,$(LITE),OMP_NUM_THREADS=1)
 	$(PY) -m evmoseg.train --config $(LITE)/segmentation.yaml
 
 # The paper's architecture (ResNet34) on a subset of the synthetic world, for one GPU lent for about
@@ -65,9 +69,7 @@ PAPER_SYN := configs/train/paper_synthetic
 DEVICE ?= cuda
 train-paper-synthetic:
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset_small.yaml --jobs 12 --no-progress
-	$(PY) -m evmoseg.train --config $(PAPER_SYN)/motion_compensation.yaml --no-progress & mc=$$!; \
-	$(PY) -m evmoseg.train --config $(PAPER_SYN)/optical_flow.yaml --no-progress & of=$$!; \
-	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
+	$(call first_two_stages,$(PAPER_SYN))
 	$(PY) -m evmoseg.train --config $(PAPER_SYN)/segmentation.yaml --no-progress
 	$(PY) -m evmoseg.export --checkpoint out/train/paper_synthetic/segmentation/best.pt --out out/paper-synthetic.pt
 	$(PY) -m evaluation.split --split test --checkpoint out/paper-synthetic.pt --out out/segmentation/paper_synthetic --device $(DEVICE) --no-progress

@@ -139,8 +139,7 @@ class CachedInputDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, Tensor]:
         sample = self.windows[index]
-        x = {"seg_input": self.inputs["seg_input"][index]}
-        x["seg_input_rev"] = self.inputs["seg_input_rev"][index]
+        x = {k: self.inputs[k][index] for k in ("seg_input", "seg_input_rev")}
         if "prev_index" in self.inputs:  # (history, C, H, W), oldest first
             rows = self.inputs["prev_index"][index].tolist()
             x["prev_seg_inputs"] = torch.stack([self._input(r) for r in rows])

@@ -12,6 +12,11 @@ the heading of a level camera on a ground vehicle) and, optionally, the log of t
 length (its direction is kept). Refining all three rotation axes and the translation direction
 fits the depth net's errors instead (pitch and roll pick up a bias): measured worse on the
 synthetic drives, so the default is the planar-vehicle subset.
+
+On straight stretches the contrast's optimum about the vertical axis is noise around zero, worse
+than the net's own small rotation: a refined rotation replaces the net's only where it exceeds
+`rotation_gate_rad` (the turns, where the net under-turns): 0.008 rad, the middle of the
+plateau of 0.006-0.012 rad on the three validation drives (README).
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ class PoseRefinementConfig(Config):
     rotation_step_rad: float = Field(0.01, gt=0)  # one unit of the rotation parameters
     log_speed_step: float = Field(0.1, gt=0)  # one unit of the log-length parameter
     mask_dilation_px: int = Field(2, ge=0)  # moving-mask margin excluded (model pixels)
+    # a refined axis keeps the net's rotation unless the refined one exceeds this (rad/window)
+    rotation_gate_rad: float = Field(0.008, ge=0)
 
 
 def _apply(xi: Tensor, delta: Tensor, cfg: PoseRefinementConfig) -> Tensor:
@@ -63,7 +70,8 @@ def refine_pose(
 
     stack (B,Nb,H,W) event frame stack; depth (B,1,H,W) metres at t1; K (B,3,3) intrinsics of the
     stack's resolution; moving (B,1,H,W) bool pixels excluded (dilated by cfg.mask_dilation_px),
-    None for none. Returns xi unchanged when cfg.iterations is 0 or nothing is refined.
+    None for none. A refined rotation within cfg.rotation_gate_rad of zero gives way to the
+    net's. Returns xi unchanged when cfg.iterations is 0 or nothing is refined.
     """
     if cfg.iterations == 0 or (not cfg.rotation_axes and not cfg.speed):
         return xi
@@ -83,4 +91,6 @@ def refine_pose(
             keep = valid.all(dim=1, keepdim=True) & static
             contrast_loss(bins.sum(dim=1, keepdim=True), S, keep).backward()
             opt.step()
-    return _apply(xi, delta.detach(), cfg)
+    refined = _apply(xi, delta.detach(), cfg)
+    w = torch.where(refined[:, :3].abs() > cfg.rotation_gate_rad, refined[:, :3], xi[:, :3])
+    return torch.cat([w, refined[:, 3:]], dim=1)

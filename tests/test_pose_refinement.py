@@ -39,6 +39,17 @@ def test_recovers_heading_and_speed_from_a_short_turn_and_step():
     assert torch.allclose(xi[:, 3:] / xi[0, 5], xi0[:, 3:] / xi0[0, 5])
 
 
+def test_a_refined_rotation_below_the_gate_keeps_the_nets():
+    straight = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, 0.8]])
+    stack, depth = plane_stack(straight), torch.full((1, 1, H, W), DEPTH_M)
+    xi0 = torch.tensor([[0.0, 0.004, 0.0, 0.0, 0.0, 0.4]])  # a slight turn, half the step
+    ungated = refine_pose(stack, depth, xi0, K, None, PoseRefinementConfig(rotation_gate_rad=0))
+    assert ungated[0, 1].abs() < 0.002  # the contrast alone finds no turn
+    xi = refine_pose(stack, depth, xi0, K, None, PoseRefinementConfig())
+    assert xi[0, 1] == xi0[0, 1]  # within the gate: the net's rotation
+    assert xi[0, 5] == pytest.approx(0.8, rel=0.05)  # the speed is refined all the same
+
+
 def test_off_and_nothing_to_refine_return_the_input():
     stack, depth = plane_stack(XI_TRUE), torch.full((1, 1, H, W), DEPTH_M)
     xi0 = XI_TRUE * 0.5

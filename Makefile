@@ -53,11 +53,12 @@ first_two_stages = $(2) $(PY) -m evmoseg.train --config $(1)/motion_compensation
 	$(2) $(PY) -m evmoseg.train --config $(1)/optical_flow.yaml --no-progress & of=$$!; \
 	wait $$mc; a=$$?; wait $$of; b=$$?; test $$a = 0 && test $$b = 0
 
-# The lite model on the synthetic splits: generate the data (resumable), then the three stages.
-# The first two: one core each (faster than two threads each in turn).
+# The lite model on the synthetic splits: generate the training and validation data (resumable;
+# the test and odometry splits are left to results-lite), then the three stages. The first two:
+# one core each (faster than two threads each in turn).
 LITE := configs/train/lite
 train-lite: setup
-	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2 --splits train,val
 	$(call first_two_stages,$(LITE),OMP_NUM_THREADS=1)
 	$(PY) -m evmoseg.train --config $(LITE)/segmentation.yaml
 

@@ -313,10 +313,14 @@ def test_dataset_in_parallel_matches_one_by_one_and_resumes(tmp_path):
         duration_s=0.2,
         splits={
             "train": [{"seq": "a", "profile": "city", "seed": 1}],
-            "val": [{"seq": "b", "profile": "dynamic", "seed": 2}],
+            "val": [{"seq": "b", "profile": "dynamic", "seed": 2, "duration_s": 0.3}],
         },
     )
-    assert len(generate_dataset(tmp_path / "one", config, progress=False)) == 2
+    # the longer drive goes first
+    assert generate_dataset(tmp_path / "one", config, progress=False) == [
+        tmp_path / "one" / "val" / "b",
+        tmp_path / "one" / "train" / "a",
+    ]
     assert len(generate_dataset(tmp_path / "two", config, progress=False, jobs=2)) == 2
     for rel in ("train/a/events/left/events.h5", "val/b/events/left/events.h5"):
         assert (tmp_path / "one" / rel).read_bytes() == (tmp_path / "two" / rel).read_bytes()
@@ -325,6 +329,21 @@ def test_dataset_in_parallel_matches_one_by_one_and_resumes(tmp_path):
     with pytest.raises(ConfigError, match="unknown profile 'moon'"):
         generate_dataset(tmp_path / "bad", bad, progress=False, jobs=2)
     assert not (tmp_path / "bad" / "test").exists()
+
+
+def test_only_the_splits_asked_for():
+    from evmoseg.sim.dataset import DatasetConfig, only_splits
+
+    config = DatasetConfig(
+        splits={
+            "train": [{"seq": "a", "profile": "city", "seed": 1}],
+            "val": [{"seq": "b", "profile": "dynamic", "seed": 2}],
+            "test": [{"seq": "c", "profile": "suburb", "seed": 3}],
+        },
+    )
+    assert list(only_splits(config, ["train", "val"], "d.yaml").splits) == ["train", "val"]
+    with pytest.raises(ConfigError, match="d.yaml: no split odometry"):
+        only_splits(config, ["train", "odometry"], "d.yaml")
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ The YAML lists sequences per split, each with a seed and a profile (and optional
   duration_s: 10
   splits:
     train: [{seq: synth_city_00, profile: city, seed: 0}, ...]
+`--splits train,val` generates only those splits (what training needs).
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ def generate_dataset(
             log.info("%s: complete, skipped", out / split / spec.seq)
         else:
             todo.append((split, spec))
+    # longest first, so that with several jobs no long drive is left running alone at the end
+    todo.sort(key=lambda item: -(item[1].duration_s or config.duration_s))
     out.mkdir(parents=True, exist_ok=True)
     with tqdm(total=len(todo), desc="sequences", unit="seq", disable=not progress) as bar:
         if jobs <= 1 or len(todo) <= 1:
@@ -149,6 +152,16 @@ def ensure_default_sequence(data_root: Path, progress: bool = True) -> Path:
     raise ConfigError(f"{DEFAULT_DATASET_CONFIG}: no sequence {DEFAULT_SEQUENCE!r}")
 
 
+def only_splits(config: DatasetConfig, splits: list[str], source) -> DatasetConfig:
+    """`config` restricted to `splits`; a split the config does not list is a ConfigError."""
+    unknown = [s for s in splits if s not in config.splits]
+    if unknown:
+        raise ConfigError(
+            f"{source}: no split {', '.join(unknown)} (it lists {', '.join(config.splits)})"
+        )
+    return config.model_copy(update={"splits": {s: config.splits[s] for s in splits}})
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m evmoseg.sim.dataset",
@@ -159,12 +172,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true", help="regenerate complete sequences")
     parser.add_argument("--jobs", type=int, default=1, help="sequences generated in parallel")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--splits", help="comma-separated splits to generate, e.g. train,val (default: all)"
+    )
     add_config_args(parser, default_config="configs/sim/dataset.yaml")
     return parser
 
 
 def main(args: argparse.Namespace) -> int:
     config = load_config(DatasetConfig, args.config, args.overrides)
+    if args.splits:
+        config = only_splits(config, args.splits.split(","), args.config)
     written = generate_dataset(
         Path(args.out), config, args.overwrite, not args.no_progress, args.jobs
     )

@@ -152,7 +152,7 @@ def ensure_default_sequence(data_root: Path, progress: bool = True) -> Path:
     raise ConfigError(f"{DEFAULT_DATASET_CONFIG}: no sequence {DEFAULT_SEQUENCE!r}")
 
 
-def only_splits(config: DatasetConfig, splits: list[str], source) -> DatasetConfig:
+def only_splits(config: DatasetConfig, splits: list[str], source: str | Path) -> DatasetConfig:
     """`config` restricted to `splits`; a split the config does not list is a ConfigError."""
     unknown = [s for s in splits if s not in config.splits]
     if unknown:

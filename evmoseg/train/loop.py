@@ -432,9 +432,11 @@ def _past(deadline: float | None, world: int, device: torch.device) -> bool:
     """Whether the time budget is spent; rank 0's clock decides for every rank."""
     if deadline is None:
         return False
-    flag = torch.tensor([float(time.monotonic() > deadline)], device=device)
-    if world > 1:
-        dist.broadcast(flag, 0)
+    past = time.monotonic() > deadline
+    if world == 1:  # no tensor, no device sync per step
+        return past
+    flag = torch.tensor([float(past)], device=device)
+    dist.broadcast(flag, 0)
     return bool(flag.item())
 
 

@@ -5,6 +5,11 @@ latest one with time <= t (`at`: a segmentation window ends before the frame it 
 used, never after), provided it is at most `tolerance_us` older; a LiDAR scan at time t uses the
 mask of the window that covers t (`covering`). `open_masks` builds the source a
 `MotionMaskConfig` names; keypoints, odometry and ground all use it.
+
+Each application picks its operating point: model and results masks can be cut from the stored
+probabilities at another threshold than the checkpoint's (which maximises IoU), and a mask can
+hold what the masks of the preceding `hold_us` marked, which bridges the windows where the
+model briefly loses an object (e.g. a car ahead that moves with the camera).
 """
 
 from __future__ import annotations
@@ -36,13 +41,18 @@ class MotionMaskConfig(Config):
     source: model (segment the sequence with `checkpoint`), results (a segmentation results
     folder OUT/S/segmentation), gt (the sequence's GT masks), none, or auto (model if the
     checkpoint file exists, else gt). A frame uses the latest mask whose time is not after the
-    frame's, at most tolerance_us older; masks are dilated by dilation_px before use.
+    frame's, at most tolerance_us older. The operating point of model and results masks:
+    threshold, moving where the stored probability reaches it (None: the masks as segmented,
+    at the checkpoint's threshold), and hold_us, a mask also marks what the masks of the
+    preceding hold_us marked (0: itself alone). Every mask is then dilated by dilation_px.
     """
 
     source: MaskSourceName = "auto"
     checkpoint: str | None = None  # None: evmoseg.segment.DEFAULT_CHECKPOINT
     results: str | None = None  # folder holding S/segmentation (None: the output folder)
     tolerance_us: int = Field(100_000, ge=0)
+    threshold: float | None = Field(None, gt=0, lt=1)
+    hold_us: int = Field(0, ge=0)
     dilation_px: int = Field(0, ge=0)
     segment: SegmentConfig = SegmentConfig()
 
@@ -101,7 +111,8 @@ class MotionMasks:
 
     name: what they are (for logs); times_us: (N,) int64 mask times; files: (N,) paths (named
     in errors); read: index -> (H, W) bool; resolution: (W, H) every mask must have;
-    dilation_px: every mask grows by the pixels within this distance of it.
+    hold_us: mask i is the union of the masks whose times lie in [t_i - hold_us, t_i];
+    dilation_px: every mask then grows by the pixels within this distance of it.
     """
 
     def __init__(
@@ -113,6 +124,7 @@ class MotionMasks:
         resolution: tuple[int, int],
         tolerance_us: int,
         dilation_px: int = 0,
+        hold_us: int = 0,
     ):
         self.name = name
         self.times_us = np.asarray(times_us, np.int64)
@@ -120,8 +132,10 @@ class MotionMasks:
         self._read = read
         self.resolution = tuple(resolution)
         self.tolerance_us = tolerance_us
+        self.hold_us = hold_us
         self._kernel = _disc(dilation_px) if dilation_px > 0 else None
         self._cache: tuple[int, np.ndarray] | None = None
+        self._raw: dict[int, np.ndarray] = {}  # the unheld masks the current hold spans
         if len(self.times_us) == 0:
             raise DataError(self.files[0].parent if self.files else Path(name), "no masks")
         self.read(0)  # a mask of the wrong size fails here, before any tracking
@@ -130,9 +144,21 @@ class MotionMasks:
         return len(self.times_us)
 
     def read(self, index: int) -> np.ndarray:
-        """Mask `index` as (H, W) bool, dilated; raises DataError when its size is wrong."""
+        """Mask `index` as (H, W) bool, held and dilated; raises DataError when a mask's size
+        is wrong."""
         if self._cache is not None and self._cache[0] == index:
             return self._cache[1]
+        first = int(np.searchsorted(self.times_us, self.times_us[index] - self.hold_us))
+        span = range(min(first, index), index + 1)
+        self._raw = {i: self._raw[i] if i in self._raw else self._checked(i) for i in span}
+        moving = np.logical_or.reduce([self._raw[i] for i in span])
+        if self._kernel is not None:
+            moving = cv2.dilate(moving.astype(np.uint8), self._kernel) > 0
+        self._cache = (index, moving)
+        return moving
+
+    def _checked(self, index: int) -> np.ndarray:
+        """Mask `index` as read, after checking its size."""
         moving = self._read(index)
         width, height = self.resolution
         if moving.shape != (height, width):
@@ -141,9 +167,6 @@ class MotionMasks:
                 f"mask is {moving.shape[1]}x{moving.shape[0]}, the sequence's event view is "
                 f"{width}x{height}",
             )
-        if self._kernel is not None:
-            moving = cv2.dilate(moving.astype(np.uint8), self._kernel) > 0
-        self._cache = (index, moving)
         return moving
 
     def at(self, t_us: int) -> np.ndarray | None:
@@ -175,26 +198,40 @@ def gt_masks(seq, tolerance_us: int, dilation_px: int = 0) -> MotionMasks:
 
 
 def results_masks(
-    seg_dir: Path, resolution: tuple[int, int], tolerance_us: int, dilation_px: int = 0
+    seg_dir: Path,
+    resolution: tuple[int, int],
+    tolerance_us: int,
+    dilation_px: int = 0,
+    threshold: float | None = None,
+    hold_us: int = 0,
 ) -> MotionMasks:
-    """Masks of a segmentation results folder: masks/NNNNNN.png (uint8, >= 128 is moving) and
-    timestamps.txt (window ends, microseconds), as `python -m evmoseg.segment` writes them."""
+    """Masks of a segmentation results folder as `python -m evmoseg.segment` writes it:
+    timestamps.txt (window ends, microseconds) and masks/NNNNNN.png (uint8, >= 128 is moving),
+    or with `threshold` the pixels of probabilities/NNNNNN.png (uint8, 255 p) where p reaches
+    it (DataError when the folder has no probabilities)."""
     if not seg_dir.is_dir():
         raise DataError(seg_dir, "segmentation results folder not found")
     times = read_timestamps_us(seg_dir / "timestamps.txt")
-    files = sorted((seg_dir / "masks").glob("*.png"))
+    folder = "masks" if threshold is None else "probabilities"
+    files = sorted((seg_dir / folder).glob("*.png"))
+    if threshold is not None and not files:
+        raise DataError(
+            seg_dir / folder,
+            "no probabilities to apply masks.threshold to (segment again with the current "
+            "evmoseg.segment, or set masks.threshold=null)",
+        )
     if len(files) != len(times):
-        raise DataError(seg_dir, f"{len(files)} masks for {len(times)} timestamps")
+        raise DataError(seg_dir, f"{len(files)} {folder} for {len(times)} timestamps")
+    cut = 128 if threshold is None else threshold * 255
 
     def read(i: int) -> np.ndarray:
         m = cv2.imread(str(files[i]), cv2.IMREAD_UNCHANGED)
-        if m is None or m.ndim != 2:
-            raise DataError(files[i], "cannot decode as a single-channel mask PNG")
-        return m >= 128
+        if m is None or m.ndim != 2 or m.dtype != np.uint8:
+            raise DataError(files[i], "cannot decode as a single-channel 8-bit PNG")
+        return m >= cut
 
-    return MotionMasks(
-        f"results {seg_dir}", times, files, read, resolution, tolerance_us, dilation_px
-    )
+    name = f"results {seg_dir}" + ("" if threshold is None else f" at p >= {threshold}")
+    return MotionMasks(name, times, files, read, resolution, tolerance_us, dilation_px, hold_us)
 
 
 def model_masks(
@@ -205,13 +242,16 @@ def model_masks(
     tolerance_us: int,
     dilation_px: int = 0,
     progress: bool = True,
+    threshold: float | None = None,
+    hold_us: int = 0,
 ) -> MotionMasks:
-    """Segment `seq` with `checkpoint` into OUT/S/segmentation (resumable) and use its masks."""
+    """Segment `seq` with `checkpoint` into OUT/S/segmentation (resumable) and use its masks
+    (`results_masks`)."""
     from evmoseg.segment import segment_sequence
 
     log.info("segmenting %s with %s", seq.name, checkpoint)
     seg_dir = segment_sequence(seq, checkpoint, out, segment_config, progress)
-    return results_masks(seg_dir, seq.resolution, tolerance_us, dilation_px)
+    return results_masks(seg_dir, seq.resolution, tolerance_us, dilation_px, threshold, hold_us)
 
 
 def default_checkpoint(cfg: MotionMaskConfig) -> Path:
@@ -228,14 +268,17 @@ def open_masks(
     (model masks are segmented into OUT/S/segmentation, resumably)."""
     checkpoint = default_checkpoint(cfg)
     source = resolve_source(cfg.source, checkpoint)
-    tol, dil = cfg.tolerance_us, cfg.dilation_px
+    tol, dil, hold = cfg.tolerance_us, cfg.dilation_px, cfg.hold_us
     if source is MaskSource.MODEL:
         if not checkpoint.is_file():
             raise DataError(checkpoint, "checkpoint not found (--masks model needs one)")
-        return source, model_masks(seq, checkpoint, out, cfg.segment, tol, dil, progress)
+        masks = model_masks(
+            seq, checkpoint, out, cfg.segment, tol, dil, progress, cfg.threshold, hold
+        )
+        return source, masks
     if source is MaskSource.RESULTS:
         seg_dir = Path(cfg.results or out) / seq.name / "segmentation"
-        return source, results_masks(seg_dir, seq.resolution, tol, dil)
+        return source, results_masks(seg_dir, seq.resolution, tol, dil, cfg.threshold, hold)
     if source is MaskSource.GT:
         return source, gt_masks(seq, tol, dil)
     return source, None

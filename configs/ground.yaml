@@ -4,6 +4,8 @@ masks:
   source: auto              # auto | model | results | gt | none (auto: model if the checkpoint exists, else gt)
   checkpoint: null          # null: the shipped checkpoint
   results: null             # folder holding S/segmentation for source results (null: --out)
+  threshold: 0.3            # model / results: moving where the probability reaches it (null: the checkpoint's 0.75)
+  hold_us: 200000           # model / results: a mask also marks what the masks of the preceding 200 ms marked
   dilation_px: 0            # the filter below dilates (filter.dilation_px)
   segment:                  # evmoseg.segment.SegmentConfig, for source model
     slicer:
@@ -11,7 +13,7 @@ masks:
       stride_ms: null
     device: cpu
 filter:                     # applications.lidar_filter.DynamicFilterConfig
-  mode: all                 # all | nearest_cluster (keeps the background seen behind objects)
+  mode: nearest_cluster     # all | nearest_cluster (keeps the background seen behind objects)
   cluster_gap_m: 1.5
   occlusion_deg: [0.6, 2.4] # nearest_cluster: neighbourhood searched for a nearer point
   dilation_px: 1            # grow the mask (timing, sparse rings)

@@ -1,13 +1,15 @@
 """`python -m evmoseg.segment --data-root R --seq S --checkpoint C --out OUT`: masks per window.
 
 Writes OUT/S/segmentation/: masks/NNNNNN.png (uint8, 255 = moving, camRect0 resolution),
-timestamps.txt (window ends, microseconds), odometry_events.txt (TUM: the pose net's window
-motions, refined by contrast maximisation unless pose_refinement.iterations=0, chained in
-camRect0, seconds), depth_flow/NNNNNN.npz on request, config.yaml, run.json
-(checkpoint and its SHA-256, config) and done.json. The run resumes: finished windows are kept
-(their poses in windows.csv) when run.json names the same checkpoint content and config (else it
-starts over), the temporal memory is rebuilt from the windows before the first missing one, and
-the folder counts as complete only once done.json exists.
+probabilities/NNNNNN.png (uint8, round(255 p) of the moving probability p, same size: an
+application may cut them at its own operating point), timestamps.txt (window ends,
+microseconds), odometry_events.txt (TUM: the pose net's window motions, refined by contrast
+maximisation unless pose_refinement.iterations=0, chained in camRect0, seconds),
+depth_flow/NNNNNN.npz on request, config.yaml, run.json (results layout, checkpoint and its
+SHA-256, config) and done.json. The run resumes: finished windows are kept (their poses in
+windows.csv) when run.json names the same layout, checkpoint content and config (else it starts
+over), the temporal memory is rebuilt from the windows before the first missing one, and the
+folder counts as complete only once done.json exists.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ log = logging.getLogger(__name__)
 DEFAULT_CHECKPOINT = (
     Path(__file__).resolve().parents[1] / "checkpoints" / "evmoseg-lite-synthetic.pt"
 )
+RESULTS_LAYOUT = 2  # the files a results folder holds (2: probabilities added); older ones redo
 
 
 class SegmentConfig(Config):
@@ -123,7 +126,8 @@ def segment_sequence(
         cfg.mask_threshold,
         cfg.pose_refinement,
     )
-    (seg_dir / "masks").mkdir(parents=True, exist_ok=True)
+    for folder in ("masks", "probabilities"):
+        (seg_dir / folder).mkdir(parents=True, exist_ok=True)
     (seg_dir / "done.json").unlink(missing_ok=True)
     _start_or_resume(seg_dir, checkpoint, cfg)
     save_config(cfg, seg_dir / "config.yaml")
@@ -159,6 +163,9 @@ def segment_sequence(
             mask = np.where(res.mask, 255, 0).astype(np.uint8)
             with atomic_path(seg_dir / "masks" / f"{k:06d}.png") as tmp:
                 cv2.imwrite(str(tmp), mask)
+            prob = np.round(res.mask_prob * 255).astype(np.uint8)
+            with atomic_path(seg_dir / "probabilities" / f"{k:06d}.png") as tmp:
+                cv2.imwrite(str(tmp), prob)
             if cfg.save_depth_flow:
                 with atomic_open(seg_dir / "depth_flow" / f"{k:06d}.npz", "wb") as g:
                     outputs = {"depth": res.depth, "flow": res.flow, "T_t0_t1": res.T_t0_t1}
@@ -173,9 +180,11 @@ def segment_sequence(
 
 
 def _start_or_resume(seg_dir: Path, checkpoint: Path, cfg: SegmentConfig) -> None:
-    """Keep the finished windows only if they were made by the same checkpoint (by content) and
-    config; otherwise start over, so that no folder mixes the outputs of two runs."""
+    """Keep the finished windows only if they were made by the same checkpoint (by content),
+    config and results layout; otherwise start over, so that no folder mixes the outputs of two
+    runs or lacks the files of the current layout."""
     run = {
+        "layout": RESULTS_LAYOUT,
         "checkpoint": str(checkpoint),
         "checkpoint_sha256": hashlib.sha256(Path(checkpoint).read_bytes()).hexdigest(),
         "config": cfg.model_dump(mode="json"),
@@ -186,13 +195,14 @@ def _start_or_resume(seg_dir: Path, checkpoint: Path, cfg: SegmentConfig) -> Non
     except json.JSONDecodeError:
         previous = None
     same = previous is not None and all(
-        previous.get(k) == run[k] for k in ("checkpoint_sha256", "config")
+        previous.get(k) == run[k] for k in ("layout", "checkpoint_sha256", "config")
     )
     if not same:
         if (seg_dir / "windows.csv").is_file():
             log.info("%s: made by another checkpoint or config, starting over", seg_dir)
         (seg_dir / "windows.csv").unlink(missing_ok=True)
-        for old in [*seg_dir.glob("masks/*.png"), *seg_dir.glob("depth_flow/*.npz")]:
+        old_files = ("masks/*.png", "probabilities/*.png", "depth_flow/*.npz")
+        for old in [f for pattern in old_files for f in seg_dir.glob(pattern)]:
             old.unlink()
     with atomic_open(path) as f:
         json.dump(run, f, indent=2)

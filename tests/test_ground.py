@@ -258,8 +258,9 @@ def test_masks_of_the_wrong_size_are_a_data_error(tmp_path):
     from evmoseg.data.dsec.sequence import DsecSequence
 
     seg = tmp_path / "res" / DYNAMIC.name / "segmentation"
-    (seg / "masks").mkdir(parents=True)
-    cv2.imwrite(str(seg / "masks" / "000000.png"), np.zeros((24, 32), np.uint8))
+    for folder in ("masks", "probabilities"):  # the default config reads the probabilities
+        (seg / folder).mkdir(parents=True)
+        cv2.imwrite(str(seg / folder / "000000.png"), np.zeros((24, 32), np.uint8))
     (seg / "timestamps.txt").write_text("50400200000\n")
     cfg = GroundConfig().model_copy(
         update={"masks": GroundConfig().masks.model_copy(

@@ -197,6 +197,34 @@ def test_segment_starts_over_for_another_checkpoint_or_config(tiny_data, tiny_ch
     assert (seg / "windows.csv").read_text().count("\n") == first.count("\n")
 
 
+def test_segment_writes_the_probabilities_behind_its_masks(tiny_data, tiny_checkpoint, tmp_path):
+    """probabilities/ holds round(255 p) of every window; the masks are p >= the threshold; a
+    folder of an older layout (no probabilities) is redone, not resumed."""
+    import cv2
+
+    from evmoseg.checkpoint import checkpoint_mask_threshold
+
+    seq = open_sequence(tiny_data, "va")
+    seg = segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(), progress=False)
+    probs = sorted((seg / "probabilities").glob("*.png"))
+    masks = sorted((seg / "masks").glob("*.png"))
+    assert [p.name for p in probs] == [m.name for m in masks] and len(probs) == 6
+    threshold = checkpoint_mask_threshold(load_checkpoint(tiny_checkpoint))
+    for p, m in zip(probs, masks, strict=True):
+        prob = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        mask = cv2.imread(str(m), cv2.IMREAD_UNCHANGED) == 255
+        assert prob.dtype == np.uint8 and prob.shape == mask.shape
+        # the mask was cut from the unrounded p: only pixels within half a step may differ
+        near = np.abs(prob / 255.0 - threshold) <= 0.5 / 255
+        assert np.array_equal((prob / 255.0 >= threshold)[~near], mask[~near])
+    run = json.loads((seg / "run.json").read_text())
+    (seg / "run.json").write_text(json.dumps({k: v for k, v in run.items() if k != "layout"}))
+    for p in probs:
+        p.unlink()
+    segment_sequence(seq, tiny_checkpoint, tmp_path, SegmentConfig(), progress=False)
+    assert len(list((seg / "probabilities").glob("*.png"))) == 6
+
+
 def test_wrong_checkpoint(tiny_data, tmp_path):
     seq = open_sequence(tiny_data, "va")
     bad = tmp_path / "bad.pt"

@@ -105,12 +105,16 @@ class OutputConfig(Config):
 class GroundConfig(Config):
     """Root config of `python -m applications.ground`.
 
-    filter: mode all, 1 px dilation (2 px loses > 5 % of the static points of the dynamic test
-    sequence with GT masks); each point is tested against the mask of its own time.
+    The model masks' operating point and the filter were chosen on the validation drives
+    (README): probabilities cut at 0.3 (the checkpoint's 0.75 maximises IoU, not recall), each
+    mask held over the two windows before it (the model loses a car ahead for a window or
+    two), mode nearest_cluster (keeps the background the lower threshold and the hold add),
+    1 px dilation (2 px loses > 5 % of the static points of the dynamic test sequence with GT
+    masks); each point is tested against the mask of its own time.
     """
 
     data: DataConfig = DataConfig()
-    masks: MotionMaskConfig = MotionMaskConfig()
-    filter: DynamicFilterConfig = DynamicFilterConfig(dilation_px=1)
+    masks: MotionMaskConfig = MotionMaskConfig(threshold=0.3, hold_us=200_000)
+    filter: DynamicFilterConfig = DynamicFilterConfig(mode="nearest_cluster", dilation_px=1)
     segmentation: SegmentationConfig = SegmentationConfig()
     outputs: OutputConfig = OutputConfig()

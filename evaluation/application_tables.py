@@ -397,7 +397,7 @@ class ApplicationTables:
                 (
                     r.sequence,
                     _data(r),
-                    str(m.get("masks", "?")),
+                    _masks(r),
                     *(
                         f"{pct(finite(u.get(k)), 1)} -> {pct(finite(f.get(k)), 1)}"
                         for k in ("ground_precision", "ground_recall", "ground_iou")
@@ -491,7 +491,16 @@ def _data(run: AppRun) -> str:
 
 
 def _masks(run: AppRun) -> str:
-    return str((run.run or {}).get("masks") or (run.metrics or {}).get("masks") or "?")
+    """The mask source of a run, with its operating point when it is not the checkpoint's
+    (model and results masks: masks.threshold, masks.hold_us), e.g. `model (p >= 0.3, held
+    200 ms)`."""
+    source = str((run.run or {}).get("masks") or (run.metrics or {}).get("masks") or "?")
+    cfg = (run.config or {}).get("masks") or {}
+    if source not in ("model", "results"):
+        return source
+    point = [f"p >= {cfg['threshold']:g}"] if cfg.get("threshold") is not None else []
+    point += [f"held {cfg['hold_us'] / 1000:g} ms"] if cfg.get("hold_us") else []
+    return f"{source} ({', '.join(point)})" if point else source
 
 
 def _kp(run: AppRun) -> tuple[TrackMetrics, TrackMetrics]:

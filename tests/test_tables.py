@@ -376,3 +376,18 @@ def test_real_split_results_folder(real_split_results, tmp_path):
     md = write_tables(lite, tmp_path / "lite.md").markdown.read_text()
     assert f" {summary['split']} | segmentation stage:" in md and "| lite (OUT) |" in md
     assert f"| {100 * summary['iou']:.2f} | {100 * summary['miou']:.2f} |" in md
+
+
+def test_mask_label_names_an_applications_own_operating_point():
+    from evaluation.application_tables import _masks
+    from evaluation.stored_results import AppRun
+
+    def label(metrics_masks: str, masks_cfg: dict) -> str:
+        run = AppRun("ground", "s", Path("s"), {"masks": metrics_masks}, {"masks": masks_cfg},
+                     None, None)  # fmt: skip
+        return _masks(run)
+
+    assert label("model", {"threshold": None, "hold_us": 0}) == "model"
+    assert label("model", {"threshold": 0.3, "hold_us": 200_000}) == "model (p >= 0.3, held 200 ms)"
+    assert label("results", {"threshold": None, "hold_us": 100_000}) == "results (held 100 ms)"
+    assert label("gt", {"threshold": 0.3, "hold_us": 200_000}) == "gt"  # GT has no probabilities

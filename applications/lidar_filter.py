@@ -17,7 +17,8 @@ mask of the window covering the point's own time.
 
 With `objects.radius_m` > 0, the in-view points of every object the mask covered mostly are
 removed whole (applications.object_completion): a mask that misses part of a car leaves no
-ghost of it.
+ghost of it. With `memory.max_age_scans` > 0, the pipelines also carry removed objects from scan
+to scan (applications.object_memory): an object the masks lose for a moment stays removed.
 
 Example:
     cfg = DynamicFilterConfig(mode="nearest_cluster")
@@ -36,6 +37,7 @@ from pydantic import Field
 
 from applications.masks import covering_mask_index
 from applications.object_completion import ObjectCompletionConfig, complete_objects
+from applications.object_memory import ObjectMemoryConfig
 from evmoseg.config import Config
 
 
@@ -58,7 +60,8 @@ class DynamicFilterConfig(Config):
     pixels within this distance before points are tested (LiDAR/camera timing, sparse rows);
     window_us: the mask of the window (end - window_us, end] covering the scan (or point) time is
     used; min_depth_m: nearer points count as out of view; objects: completion of partly
-    masked objects (objects.radius_m = 0: off).
+    masked objects (objects.radius_m = 0: off); memory: removed objects carried from scan to
+    scan by the pipelines (memory.max_age_scans = 0: off).
     """
 
     mode: Literal["all", "nearest_cluster"] = "all"
@@ -68,6 +71,7 @@ class DynamicFilterConfig(Config):
     window_us: int = Field(100_000, gt=0)
     min_depth_m: float = Field(0.5, ge=0)
     objects: ObjectCompletionConfig = ObjectCompletionConfig()
+    memory: ObjectMemoryConfig = ObjectMemoryConfig()
 
 
 @dataclass(frozen=True)

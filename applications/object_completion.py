@@ -62,6 +62,24 @@ def height_above_ground(points_lidar: np.ndarray, cell_m: float) -> np.ndarray:
     return points_lidar[:, 2] - block_min[inverse]
 
 
+def object_clusters(
+    points_lidar: np.ndarray, members: np.ndarray, cfg: ObjectCompletionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """(idx (M,) int64, cluster (M,) int64): the finite member points more than cfg.clearance_m
+    above the local ground and the Euclidean cluster of each (points closer than cfg.radius_m
+    are linked). points_lidar: (N, 3) LiDAR frame, metres; members: (N,) bool."""
+    points_lidar = np.asarray(points_lidar, np.float64).reshape(-1, 3)
+    idx = np.flatnonzero(np.isfinite(points_lidar).all(axis=1) & np.asarray(members, bool))
+    idx = idx[height_above_ground(points_lidar[idx], cfg.ground_cell_m) > cfg.clearance_m]
+    if len(idx) == 0 or cfg.radius_m <= 0:
+        return idx, np.arange(len(idx))
+    pairs = cKDTree(points_lidar[idx]).query_pairs(cfg.radius_m, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(len(idx), len(idx))
+    )
+    return idx, connected_components(graph, directed=False)[1].astype(np.int64)
+
+
 def complete_objects(
     points_lidar: np.ndarray,
     seeds: np.ndarray,
@@ -80,15 +98,9 @@ def complete_objects(
     finite = np.isfinite(points_lidar).all(axis=1)
     if cfg.radius_m <= 0 or not (out & finite).any():
         return out
-    idx = np.flatnonzero(finite & (candidates | out))
-    idx = idx[height_above_ground(points_lidar[idx], cfg.ground_cell_m) > cfg.clearance_m]
+    idx, cluster = object_clusters(points_lidar, candidates | out, cfg)
     if len(idx) == 0:
         return out
-    pairs = cKDTree(points_lidar[idx]).query_pairs(cfg.radius_m, output_type="ndarray")
-    graph = coo_matrix(
-        (np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(len(idx), len(idx))
-    )
-    _, cluster = connected_components(graph, directed=False)
     seed_count = np.bincount(cluster, weights=out[idx], minlength=cluster.max() + 1)
     size = np.bincount(cluster, minlength=cluster.max() + 1)
     whole = seed_count >= cfg.min_seed_fraction * size

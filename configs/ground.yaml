@@ -24,6 +24,10 @@ filter:                     # applications.lidar_filter.DynamicFilterConfig
     min_seed_fraction: 0.5  # ... removed whole when at least this fraction of it was masked
     clearance_m: 0.3        # only points this far above the local ground are clustered
     ground_cell_m: 1.0      # x-y cell of the local ground (lowest point within one cell)
+  memory:                   # applications.object_memory: removed objects carried from scan to scan
+    max_age_scans: 20       # ... at most this many scans after the mask last removed them (0: off)
+    match_m: 0.4            # a cluster is the same object when its points lie this close to removed ones
+    min_fraction: 0.65      # ... for at least this fraction of them
 segmentation:
   backend: patchworkpp      # patchworkpp | ransac
   sensor_height_m: null     # null: camera mount height (sim_config.yaml) + calibration, else a plane fit

@@ -23,6 +23,10 @@ dynamic_filter:             # applications.lidar_filter.DynamicFilterConfig
     min_seed_fraction: 0.5  # ... removed whole when at least this fraction of it was masked
     clearance_m: 0.3        # only points this far above the local ground are clustered
     ground_cell_m: 1.0
+  memory:                   # applications.object_memory: removed objects carried from scan to scan
+    max_age_scans: 0        # 0: off (the ground application uses 20)
+    match_m: 0.4
+    min_fraction: 0.65
 lidar:                      # KISS-ICP (Python API)
   path: null                # null: the recording's lidar_imu.bag
   voxel_size_m: 1.0

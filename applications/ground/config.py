@@ -8,6 +8,7 @@ from pydantic import Field
 
 from applications.lidar_filter import DynamicFilterConfig
 from applications.masks import MotionMaskConfig
+from applications.object_memory import ObjectMemoryConfig
 from evmoseg.config import Config
 from evmoseg.data.config import DataConfig
 
@@ -109,12 +110,15 @@ class GroundConfig(Config):
     (README): probabilities cut at 0.3 (the checkpoint's 0.75 maximises IoU, not recall), each
     mask held over the two windows before it (the model loses a car ahead for a window or
     two), mode nearest_cluster (keeps the background the lower threshold and the hold add),
+    removed objects carried over for up to 20 scans (the model loses such a car for longer),
     1 px dilation (2 px loses > 5 % of the static points of the dynamic test sequence with GT
     masks); each point is tested against the mask of its own time.
     """
 
     data: DataConfig = DataConfig()
     masks: MotionMaskConfig = MotionMaskConfig(threshold=0.3, hold_us=200_000)
-    filter: DynamicFilterConfig = DynamicFilterConfig(mode="nearest_cluster", dilation_px=1)
+    filter: DynamicFilterConfig = DynamicFilterConfig(
+        mode="nearest_cluster", dilation_px=1, memory=ObjectMemoryConfig(max_age_scans=20)
+    )
     segmentation: SegmentationConfig = SegmentationConfig()
     outputs: OutputConfig = OutputConfig()

@@ -41,6 +41,7 @@ from applications.masks import (
     open_masks,
     resolve_source,
 )
+from applications.object_memory import ObjectMemory
 from evmoseg.config import save_config
 from evmoseg.data.lidar import LidarScan, check_overlap, open_lidar
 from evmoseg.errors import DataError
@@ -118,6 +119,7 @@ class GroundPipeline:
         evaluation = GroundEvaluation() if gt is not None else None
         segmenters: tuple[_TimedSegmenter, _TimedSegmenter] | None = None
         height = self.config.segmentation.sensor_height_m
+        memory = ObjectMemory(self.config.filter.memory, self.config.filter.objects)
         scans = without_mask = 0
         stream = reader.scans(self.seq.start_us, self.seq.end_us)
         for i, scan in enumerate(
@@ -126,7 +128,7 @@ class GroundPipeline:
             if segmenters is None:
                 height = height if height is not None else self._sensor_height(calib, scan)
                 segmenters = self._segmenters(height, scan.intensity is not None)
-            labels, in_view, has_mask = self._label(scan, calib, masks, segmenters)
+            labels, in_view, has_mask = self._label(scan, calib, masks, segmenters, memory)
             without_mask += masks is not None and not has_mask
             self._write_scan(i, scan, labels, in_view)
             if evaluation is not None:
@@ -197,6 +199,7 @@ class GroundPipeline:
         calib,
         masks: MotionMasks | None,
         segmenters: tuple[_TimedSegmenter, _TimedSegmenter],
+        memory: ObjectMemory,
     ) -> tuple[ScanLabels, np.ndarray, bool]:
         """(labels, in_view (N,) bool, whether a mask covered the in-view points)."""
         T_camRect0_lidar, K, resolution = calib
@@ -218,6 +221,7 @@ class GroundPipeline:
                 )
             except ValueError as e:
                 raise DataError(masks.files[0].parent, str(e)) from e
+            dynamic = memory.update(scan.points, dynamic, in_view)
         seg = self.config.segmentation
         labels = label_scan(
             scan.points,

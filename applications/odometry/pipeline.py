@@ -36,6 +36,7 @@ from tqdm import tqdm
 from applications.lidar_filter import dynamic_points_in, project_to_camera
 from applications.lidar_labels import GtLidarLabels
 from applications.masks import MaskSource, MotionMasks, default_checkpoint, open_masks
+from applications.object_memory import ObjectMemory
 from applications.odometry.association import (
     interpolate_poses,
     lidar_to_camera,
@@ -214,6 +215,7 @@ class OdometryPipeline:
         margin_us = int(cfg.graph.window_s * 1e6)
         raw = LidarOdometry(cfg.lidar)
         masked = LidarOdometry(cfg.lidar) if masks is not None else None
+        memory = ObjectMemory(cfg.dynamic_filter.memory, cfg.dynamic_filter.objects)
         labels = GtLidarLabels.find(self.seq.path) if masks is not None else None
         counts = DynamicPointCounts() if labels is not None else None
         K, resolution = self.seq.calibration.K_rect0, self.seq.resolution
@@ -243,6 +245,7 @@ class OdometryPipeline:
                     moving = np.zeros(scan.num_points, bool)
                 else:
                     moving = self._moving(proj, mask, masks)
+                moving = memory.update(scan.points, moving, proj.in_view)
                 keep = ~moving
                 times = None if scan.t_point_us is None else scan.t_point_us[keep]
                 masked.register(scan.points[keep], times, scan.t_us)

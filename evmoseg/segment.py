@@ -199,7 +199,9 @@ def _start_or_resume(seg_dir: Path, checkpoint: Path, cfg: SegmentConfig) -> Non
     )
     if not same:
         if (seg_dir / "windows.csv").is_file():
-            log.info("%s: made by another checkpoint or config, starting over", seg_dir)
+            log.info(
+                "%s: made by another checkpoint, config or results layout, starting over", seg_dir
+            )
         (seg_dir / "windows.csv").unlink(missing_ok=True)
         old_files = ("masks/*.png", "probabilities/*.png", "depth_flow/*.npz")
         for old in [f for pattern in old_files for f in seg_dir.glob(pattern)]:

@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from applications.masks import covering_mask_index
+from applications.masks import covering_mask_index, disc_kernel
 from applications.object_completion import ObjectCompletionConfig, complete_objects
 from applications.object_memory import ObjectMemoryConfig
 from evmoseg.config import Config
@@ -128,18 +128,12 @@ def project_to_camera(
     return Projection(points_lidar, uv, depth_m, front & inside, (float(K[0, 0]), float(K[1, 1])))
 
 
-def _disc(radius_px: int) -> np.ndarray:
-    """(2r+1, 2r+1) uint8 kernel of the pixels within radius_px of the centre."""
-    yy, xx = np.mgrid[-radius_px : radius_px + 1, -radius_px : radius_px + 1]
-    return (xx**2 + yy**2 <= radius_px**2).astype(np.uint8)
-
-
 def dilate_mask(mask: np.ndarray, radius_px: int) -> np.ndarray:
     """(H, W) bool mask grown by the pixels within radius_px of it (a disc)."""
     mask = np.asarray(mask, bool)
     if radius_px <= 0:
         return mask
-    return cv2.dilate(mask.astype(np.uint8), _disc(radius_px)) > 0
+    return cv2.dilate(mask.astype(np.uint8), disc_kernel(radius_px)) > 0
 
 
 def dynamic_points(

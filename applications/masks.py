@@ -99,7 +99,7 @@ def covering_mask_index(times_us: np.ndarray, t_us: np.ndarray, window_us: int) 
     return np.where(valid, which, -1).astype(np.int64)
 
 
-def _disc(radius_px: int) -> np.ndarray:
+def disc_kernel(radius_px: int) -> np.ndarray:
     """(2r+1, 2r+1) uint8 kernel of the pixels within radius_px of the centre (OpenCV's
     MORPH_ELLIPSE is a coarser shape at small radii)."""
     yy, xx = np.mgrid[-radius_px : radius_px + 1, -radius_px : radius_px + 1]
@@ -133,7 +133,7 @@ class MotionMasks:
         self.resolution = tuple(resolution)
         self.tolerance_us = tolerance_us
         self.hold_us = hold_us
-        self._kernel = _disc(dilation_px) if dilation_px > 0 else None
+        self._kernel = disc_kernel(dilation_px) if dilation_px > 0 else None
         self._cache: tuple[int, np.ndarray] | None = None
         self._raw: dict[int, np.ndarray] = {}  # the unheld masks the current hold spans
         if len(self.times_us) == 0:

@@ -11,6 +11,9 @@ cluster_gap_m); the nearest cluster is removed, and a farther one too unless mos
 are occluded, i.e. have a masked point nearer by more than cluster_gap_m within occlusion_deg
 in the image. So the background the LiDAR sees behind an object along masked rays (parallax,
 dilation, timing) is kept, while a second object further away in the same component goes.
+Only masked points more than occluder_clearance_m above the local ground occlude: the road in
+front of a car lies below it in the image, within the vertical search window (one ring), but
+cannot hide it, and taking it for an occluder kept the far parts of objects.
 
 A sweep lasts as long as a mask window: `dynamic_points_timed` tests each point against the
 mask of the window covering the point's own time.
@@ -36,7 +39,11 @@ import numpy as np
 from pydantic import Field
 
 from applications.masks import covering_mask_index, disc_kernel
-from applications.object_completion import ObjectCompletionConfig, complete_objects
+from applications.object_completion import (
+    ObjectCompletionConfig,
+    complete_objects,
+    height_above_ground,
+)
 from applications.object_memory import ObjectMemoryConfig
 from evmoseg.config import Config
 
@@ -56,10 +63,12 @@ class DynamicFilterConfig(Config):
     component, the nearest depth cluster and any farther one that is mostly not occluded; see
     the module docstring); cluster_gap_m: depth gap between clusters, metres;
     occlusion_deg: (horizontal, vertical) half-size of the image neighbourhood searched for a
-    nearer point (vertical about one VLP-16 ring spacing); dilation_px: the mask grows by the
-    pixels within this distance before points are tested (LiDAR/camera timing, sparse rows);
-    window_us: the mask of the window (end - window_us, end] covering the scan (or point) time is
-    used; min_depth_m: nearer points count as out of view; objects: completion of partly
+    nearer point (vertical about one VLP-16 ring spacing); occluder_clearance_m: only points
+    this far above the local ground (object_completion.height_above_ground, cells of
+    objects.ground_cell_m) count as nearer points (None: every masked point); dilation_px:
+    the mask grows by the pixels within this distance before points are tested (LiDAR/camera
+    timing, sparse rows); window_us: the mask of the window (end - window_us, end] covering the
+    scan (or point) time is used; min_depth_m: nearer points count as out of view; objects: completion of partly
     masked objects (objects.radius_m = 0: off); memory: removed objects carried from scan to
     scan by the pipelines (memory.max_age_scans = 0: off).
     """
@@ -67,6 +76,7 @@ class DynamicFilterConfig(Config):
     mode: Literal["all", "nearest_cluster"] = "all"
     cluster_gap_m: float = Field(1.5, gt=0)
     occlusion_deg: tuple[float, float] = (0.6, 2.4)
+    occluder_clearance_m: float | None = Field(0.1, ge=0)
     dilation_px: int = Field(2, ge=0)
     window_us: int = Field(100_000, gt=0)
     min_depth_m: float = Field(0.5, ge=0)
@@ -181,9 +191,11 @@ def _mask_hits(
     mask: np.ndarray,
     cfg: DynamicFilterConfig,
     resolution: tuple[int, int] | None,
+    height_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N,) bool in-view points in the mask (mode all) or on its nearest clusters, before the
-    completion of objects."""
+    completion of objects. height_m: (N,) metres above the local ground of the in-view points
+    (computed here when None and needed)."""
     mask = np.asarray(mask)
     if mask.ndim != 2:
         raise ValueError(f"mask must be (H, W), got shape {mask.shape}")
@@ -210,7 +222,12 @@ def _mask_hits(
         return moving
     row_hit, col_hit, hit_idx = row[hit], col[hit], idx[hit]
     depth = projection.depth_m[hit_idx]
-    occluded = _occluded(row_hit, col_hit, depth, mask.shape, cfg, projection.focal_px)
+    occluder = np.ones(len(hit_idx), bool)
+    if cfg.occluder_clearance_m is not None:
+        if height_m is None:
+            height_m = _height_in_view(projection, cfg)
+        occluder = height_m[hit_idx] > cfg.occluder_clearance_m
+    occluded = _occluded(row_hit, col_hit, depth, occluder, mask.shape, cfg, projection.focal_px)
     _, components = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
     comp = components[row_hit, col_hit]
     for c in np.unique(comp):
@@ -223,18 +240,28 @@ def _mask_hits(
     return moving
 
 
+def _height_in_view(projection: Projection, cfg: DynamicFilterConfig) -> np.ndarray:
+    """(N,) metres above the local ground of the in-view points (0 elsewhere)."""
+    height_m = np.zeros(len(projection.depth_m))
+    view = np.flatnonzero(projection.in_view)
+    height_m[view] = height_above_ground(projection.points_lidar[view], cfg.objects.ground_cell_m)
+    return height_m
+
+
 def _occluded(
     row: np.ndarray,
     col: np.ndarray,
     depth_m: np.ndarray,
+    occluder: np.ndarray,
     shape: tuple[int, int],
     cfg: DynamicFilterConfig,
     focal_px: tuple[float, float],
 ) -> np.ndarray:
-    """(M,) bool: some point within cfg.occlusion_deg in the image is nearer by more than
-    cfg.cluster_gap_m (a min filter over a sparse depth image of the points)."""
+    """(M,) bool: some occluder point within cfg.occlusion_deg in the image is nearer by more
+    than cfg.cluster_gap_m (a min filter over a sparse depth image of the occluder points)."""
     zbuf = np.full(shape, np.inf, np.float32)
     order = np.argsort(-depth_m)  # the nearest point of a pixel is written last
+    order = order[occluder[order]]
     zbuf[row[order], col[order]] = depth_m[order]
     (fx, fy), (ax_deg, ay_deg) = focal_px, cfg.occlusion_deg
     rx = int(round(fx * np.tan(np.radians(ax_deg))))
@@ -259,6 +286,10 @@ def dynamic_points_timed(
     projection = project_to_camera(points_lidar, T_camRect0_lidar, K, resolution, cfg.min_depth_m)
     moving = np.zeros(len(projection.depth_m), bool)
     which = covering_mask_index(masks.times_us, t_point_us, cfg.window_us)  # (N,)
+    # the local ground from the whole scan, not from the part each window covers
+    height_m = None
+    if cfg.mode == "nearest_cluster" and cfg.occluder_clearance_m is not None:
+        height_m = _height_in_view(projection, cfg)
     for i in np.unique(which[(which >= 0) & projection.in_view]):
         part = Projection(
             projection.points_lidar,
@@ -267,5 +298,5 @@ def dynamic_points_timed(
             projection.in_view & (which == i),
             projection.focal_px,
         )
-        moving |= _mask_hits(part, masks.read(int(i)), cfg, resolution)
+        moving |= _mask_hits(part, masks.read(int(i)), cfg, resolution, height_m)
     return complete_objects(projection.points_lidar, moving, projection.in_view, cfg.objects)

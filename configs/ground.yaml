@@ -5,7 +5,7 @@ masks:
   checkpoint: null          # null: the shipped checkpoint
   results: null             # folder holding S/segmentation for source results (null: --out)
   threshold: 0.3            # model / results: moving where the probability reaches it (null: the checkpoint's 0.75)
-  hold_us: 200000           # model / results: a mask also marks what the masks of the preceding 200 ms marked
+  hold_us: 100000           # model / results: a mask also marks what the masks of the preceding 100 ms marked
   dilation_px: 0            # the filter below dilates (filter.dilation_px)
   segment:                  # evmoseg.segment.SegmentConfig, for source model
     slicer:
@@ -16,6 +16,7 @@ filter:                     # applications.lidar_filter.DynamicFilterConfig
   mode: nearest_cluster     # all | nearest_cluster (keeps the background seen behind objects)
   cluster_gap_m: 1.5
   occlusion_deg: [0.6, 2.4] # nearest_cluster: neighbourhood searched for a nearer point
+  occluder_clearance_m: 0.1 # ... only points this far above the local ground count (null: every masked point)
   dilation_px: 1            # grow the mask (timing, sparse rings)
   window_us: 100000         # a point uses the mask of the window (end - window_us, end] covering it
   min_depth_m: 0.5          # nearer points are out of the camera's view

@@ -15,6 +15,7 @@ dynamic_filter:             # applications.lidar_filter.DynamicFilterConfig
   mode: nearest_cluster     # all | nearest_cluster (only the nearest depth cluster per mask blob;
                             # "all" also removes the background behind objects: worse on validation)
   cluster_gap_m: 1.5
+  occluder_clearance_m: 0.1 # nearest_cluster: only points this far above the local ground occlude (null: all)
   dilation_px: 2            # grow the mask (LiDAR/camera timing, sparse rows)
   window_us: 100000         # the mask of the window (end - 100 ms, end] covering the view's sweep time
   min_depth_m: 0.5

@@ -147,6 +147,29 @@ def test_nearest_cluster_removes_a_farther_object_in_the_same_component():
     ).all()
 
 
+def test_the_road_below_an_object_does_not_occlude_it():
+    """A car at 20 m on a road 1.5 m below the camera, seen on two rings; the road's rings just
+    below it (10 and 13.6 m) lie in the same mask and within the vertical search window. Road
+    points (on the local ground) do not occlude, so the car goes; taken as occluders they would
+    keep it."""
+    cols = np.arange(20, 41, dtype=np.float64)
+
+    def row_points(row: float, depth_m: float) -> np.ndarray:
+        z = np.full(len(cols), depth_m)
+        return np.column_stack([(cols - K[0, 2]) / K[0, 0] * z, (row - K[1, 2]) / K[1, 1] * z, z])
+
+    car = np.vstack([row_points(25, 20.0), row_points(27, 20.0)])  # 0.6 and 1.4 m below the camera
+    road = np.vstack([row_points(v, 1.5 * K[1, 1] / (v - K[1, 2])) for v in (29, 31)])
+    points = to_lidar(np.vstack([car, road]))
+    is_car = np.r_[np.ones(len(car), bool), np.zeros(len(road), bool)]
+    mask = np.zeros((H, W), bool)
+    mask[24:33, 18:43] = True
+    cfg = DynamicFilterConfig(mode="nearest_cluster", dilation_px=0, occlusion_deg=(1.0, 6.0))
+    assert dynamic_points(points, mask, T_CAM_LIDAR, K, cfg)[is_car].all()
+    every = cfg.model_copy(update={"occluder_clearance_m": None})
+    assert not dynamic_points(points, mask, T_CAM_LIDAR, K, every)[is_car].any()
+
+
 class _Masks:
     """Two masks: the left half until t=100, the right half until t=200."""
 

@@ -108,15 +108,16 @@ class GroundConfig(Config):
 
     The model masks' operating point and the filter were chosen on the validation drives
     (README): probabilities cut at 0.3 (the checkpoint's 0.75 maximises IoU, not recall), each
-    mask held over the two windows before it (the model loses a car ahead for a window or
-    two), mode nearest_cluster (keeps the background the lower threshold and the hold add),
+    mask held over the window before it (the model loses a car ahead for a window; two lower
+    the ground IoU once the road no longer counts as an occluder), mode nearest_cluster (keeps
+    the background the lower threshold and the hold add),
     removed objects carried over for up to 20 scans (the model loses such a car for longer),
     1 px dilation (2 px loses > 5 % of the static points of the dynamic test sequence with GT
     masks); each point is tested against the mask of its own time.
     """
 
     data: DataConfig = DataConfig()
-    masks: MotionMaskConfig = MotionMaskConfig(threshold=0.3, hold_us=200_000)
+    masks: MotionMaskConfig = MotionMaskConfig(threshold=0.3, hold_us=100_000)
     filter: DynamicFilterConfig = DynamicFilterConfig(
         mode="nearest_cluster", dilation_px=1, memory=ObjectMemoryConfig(max_age_scans=20)
     )

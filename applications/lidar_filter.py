@@ -68,9 +68,9 @@ class DynamicFilterConfig(Config):
     objects.ground_cell_m) count as nearer points (None: every masked point); dilation_px:
     the mask grows by the pixels within this distance before points are tested (LiDAR/camera
     timing, sparse rows); window_us: the mask of the window (end - window_us, end] covering the
-    scan (or point) time is used; min_depth_m: nearer points count as out of view; objects: completion of partly
-    masked objects (objects.radius_m = 0: off); memory: removed objects carried from scan to
-    scan by the pipelines (memory.max_age_scans = 0: off).
+    scan (or point) time is used; min_depth_m: nearer points count as out of view; objects:
+    completion of partly masked objects (objects.radius_m = 0: off); memory: removed objects
+    carried from scan to scan by the pipelines (memory.max_age_scans = 0: off).
     """
 
     mode: Literal["all", "nearest_cluster"] = "all"

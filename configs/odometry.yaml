@@ -30,11 +30,11 @@ dynamic_filter:             # applications.lidar_filter.DynamicFilterConfig
     min_fraction: 0.65
 lidar:                      # KISS-ICP (Python API)
   path: null                # null: the recording's lidar_imu.bag
-  voxel_size_m: 1.0
+  voxel_size_m: 1.5         # KISS-ICP's default for 100 m: 1.0; see max_points_per_voxel
   min_range_m: 0.0
   max_range_m: 100.0
   deskew: true              # per-point times; scans whose times are all equal go without
-  max_points_per_voxel: 20
+  max_points_per_voxel: 3   # KISS-ICP: 20; few points per voxel keep a 16-ring map from holding stale rings
   initial_threshold_m: 2.0
   min_motion_m: 0.1
   max_iterations: 500

@@ -23,14 +23,19 @@ class KissIcpConfig(Config):
     registered without them); the pose then belongs to the scan's latest point time, else to
     the scan stamp plus stamp_offset_us. max_threads is process-global in KISS-ICP (the first
     instance fixes it).
+
+    voxel_size_m 1.5 and max_points_per_voxel 3 (KISS-ICP's defaults for a 100 m range: 1.0 and
+    20) were chosen on the synthetic validation drives for a 16-ring sensor (DSEC's VLP-16): a
+    voxel full of the rings of many past scans pulls the point-to-point registration towards
+    zero motion along the road and tilts it in pitch (README).
     """
 
     path: str | None = None
-    voxel_size_m: float = Field(1.0, gt=0)
+    voxel_size_m: float = Field(1.5, gt=0)
     min_range_m: float = Field(0.0, ge=0)
     max_range_m: float = Field(100.0, gt=0)
     deskew: bool = True
-    max_points_per_voxel: int = Field(20, ge=1)
+    max_points_per_voxel: int = Field(3, ge=1)
     initial_threshold_m: float = Field(2.0, gt=0)
     min_motion_m: float = Field(0.1, ge=0)
     max_iterations: int = Field(500, ge=1)

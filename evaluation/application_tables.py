@@ -493,7 +493,7 @@ def _data(run: AppRun) -> str:
 def _masks(run: AppRun) -> str:
     """The mask source of a run, with its operating point when it is not the checkpoint's
     (model and results masks: masks.threshold, masks.hold_us), e.g. `model (p >= 0.3, held
-    200 ms)`."""
+    100 ms)`."""
     source = str((run.run or {}).get("masks") or (run.metrics or {}).get("masks") or "?")
     cfg = (run.config or {}).get("masks") or {}
     if source not in ("model", "results"):

@@ -110,10 +110,10 @@ class GroundConfig(Config):
     (README): probabilities cut at 0.3 (the checkpoint's 0.75 maximises IoU, not recall), each
     mask held over the window before it (the model loses a car ahead for a window; two lower
     the ground IoU once the road no longer counts as an occluder), mode nearest_cluster (keeps
-    the background the lower threshold and the hold add),
-    removed objects carried over for up to 20 scans (the model loses such a car for longer),
-    1 px dilation (2 px loses > 5 % of the static points of the dynamic test sequence with GT
-    masks); each point is tested against the mask of its own time.
+    the background the lower threshold and the hold add), removed objects carried over for up
+    to 20 scans (the model loses such a car for longer), 1 px dilation (2 px loses > 5 % of the
+    static points of the dynamic test sequence with GT masks); each point is tested against the
+    mask of its own time.
     """
 
     data: DataConfig = DataConfig()

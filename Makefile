@@ -85,7 +85,7 @@ ablation-lite: setup
 # Every stored result the tables read, on the synthetic test and odometry splits, then the tables
 # (the applications segment each sequence once into out/<seq>/segmentation and share it).
 TEST_SEQS := synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00
-ODOMETRY_SEQS := synth_city_odo_00 synth_suburb_odo_00 synth_dynamic_odo_00
+ODOMETRY_SEQS := synth_city_odo_00 synth_suburb_odo_00 synth_dynamic_odo_00 synth_dynamic_odo_01
 results-lite: setup
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
 	$(PY) -m evaluation.split --split test --checkpoint checkpoints/evmoseg-lite-synthetic.pt --out out/segmentation/lite

@@ -10,6 +10,7 @@ tracker:                    # VINS-Mono feature_tracker settings, 30 features as
   lk_max_iterations: 30
   lk_epsilon: 0.01
   fb_max_error_px: 0.5      # forward-backward round-trip error
+  lk_max_error: null        # drop points whose LK window changed by more grey levels (occluded; null: off, as VINS)
   ransac_threshold_px: 1.0  # fundamental-matrix RANSAC, epipolar distance
   ransac_confidence: 0.99
   border_px: 1              # points closer to the image edge are lost

@@ -96,6 +96,31 @@ def test_forward_backward_rejects_a_point_on_an_occluding_patch():
     assert status is S.TRACKED and np.linalg.norm(moved - t) > 1.0
 
 
+def test_dissimilarity_gate_drops_a_point_whose_window_changed():
+    """A patch brightened by 60 grey levels around one point: LK still follows it, the
+    dissimilarity gate (lk_max_error) drops it as LOST, the other points are tracked in both."""
+    t = np.array([1.37, -0.62])
+
+    def run(**kw):
+        tracker = KltTracker(fb_max_error_px=1e9, ransac_threshold_px=1e9, **kw)
+        first = tracker.step(shifted(0, 0))
+        tid, xy = first.ids[15], first.xy[15]
+        x, y = np.round(xy + t).astype(int)
+        frame = shifted(*t).astype(np.int16)
+        frame[y - 30 : y + 31, x - 30 : x + 31] += 60
+        second = tracker.step(np.clip(frame, 0, 255).astype(np.uint8))
+        (i,) = rows_of(second, tid)
+        others = np.isin(second.ids, first.ids) & (second.ids != tid)
+        far = np.abs(second.xy - (xy + t)).max(axis=1) > 45  # windows clear of the patch
+        return S(int(second.status[i])), second.status[others & far]
+
+    status, others = run()
+    assert status is S.TRACKED and len(others) >= 15
+    gated, others_gated = run(lk_max_error=20.0)
+    assert gated is S.LOST
+    np.testing.assert_array_equal(others_gated, others)
+
+
 def test_min_distance_and_max_features():
     tracker = KltTracker(max_features=7)
     step = tracker.step(shifted(0, 0))

@@ -380,3 +380,28 @@ def test_sigterm_stops_the_parallel_workers_and_removes_their_staging(tmp_path):
         proc.kill()
     time.sleep(2)  # a surviving worker would still be writing its staging folder
     assert staging() == [] and not (out / "train" / "a").exists()
+
+
+def test_heavy_followers_keep_their_bumper_gap():
+    """street.heavy_share=1: every same-direction vehicle is a bus or truck of 9-12 m whose rear
+    keeps the follower gap a car of mean length would keep (known answer at ego speed)."""
+    from evmoseg.sim.street import CAR_LENGTH_M, HEAVY_LENGTH_M, build_world
+
+    overrides = [
+        "street.heavy_share=1.0",
+        "street.ego_speed_follower_prob=1.0",
+        "street.follower_gap_m=[10,10]",
+        "street.same_dir_per_100m=3.0",
+        "street.stop_prob_per_s=0",
+    ]
+    world = build_world(load_profile("dynamic", overrides), 4.0, 7)
+    buses = [b for b in world.bodies if b.label == "bus"]
+    assert buses and all(b.moving for b in buses)
+    t = np.linspace(0.5, 3.5, 7)
+    ego = world.ego.poses(t)
+    for bus in buses:
+        length = np.ptp(bus.vertices[:, 0])
+        assert HEAVY_LENGTH_M[0] <= length <= HEAVY_LENGTH_M[1]
+        T_ego_bus = np.linalg.inv(ego) @ bus.track.poses(t)
+        rear = T_ego_bus[:, 0, 3] - length / 2  # metres ahead of the ego's origin
+        np.testing.assert_allclose(rear, 10.0 - CAR_LENGTH_M / 2, atol=0.3)

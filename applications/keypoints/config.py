@@ -24,6 +24,9 @@ class TrackerConfig(Config):
     lk_max_iterations: int = Field(30, ge=1)
     lk_epsilon: float = Field(0.01, gt=0)
     fb_max_error_px: float = Field(0.5, gt=0)  # forward-backward round trip
+    # Shi-Tomasi's dissimilarity check: drop a point whose LK window changed by more than this
+    # mean absolute grey level between the frames (occluded); None: off, as VINS-Mono
+    lk_max_error: float | None = Field(None, gt=0)
     ransac_threshold_px: float = Field(1.0, gt=0)  # fundamental-matrix epipolar distance
     ransac_confidence: float = Field(0.99, gt=0, lt=1)
     border_px: int = Field(1, ge=0)

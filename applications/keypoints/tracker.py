@@ -1,7 +1,8 @@
 """A VINS-style KLT feature tracker that keeps its features off moving objects.
 
 Per frame (VINS-Mono `feature_tracker`, with motion masks added):
-  1. pyramidal Lucas-Kanade from the previous frame; points that fail or leave the image: LOST;
+  1. pyramidal Lucas-Kanade from the previous frame; points that fail, leave the image or (with
+     `lk_max_error`) whose window changed too much, as when something covers them: LOST;
   2. the backward flow must return within `fb_max_error_px` of the start: else FB;
   3. features that land on the motion mask: MASKED (before RANSAC, so that moving points do not
      bias the fundamental matrix);
@@ -42,7 +43,7 @@ class TrackStatus(IntEnum):
     MASKED = 2  # a feature that landed on the motion mask: removed (filtered)
     BLOCKED = 3  # a detection on the motion mask that was not made (filtered)
     SHADOW = 4  # a filtered point still followed on the mask (not a feature)
-    LOST = 5  # Lucas-Kanade failed or the point left the image
+    LOST = 5  # Lucas-Kanade failed, the point left the image or its window changed (occluded)
     FB = 6  # forward-backward error above the threshold
     RANSAC = 7  # outlier of the fundamental matrix
     CROWDED = 8  # closer than the minimum distance to a longer track
@@ -160,6 +161,7 @@ class KltTracker:
         lk_max_iterations: int = 30,
         lk_epsilon: float = 0.01,
         fb_max_error_px: float = 0.5,
+        lk_max_error: float | None = None,
         ransac_threshold_px: float = 1.0,
         ransac_confidence: float = 0.99,
         border_px: int = 1,
@@ -169,6 +171,7 @@ class KltTracker:
         self.quality_level = quality_level
         self.block_size = block_size
         self.fb_max_error_px = fb_max_error_px
+        self.lk_max_error = lk_max_error
         self.ransac_threshold_px = ransac_threshold_px
         self.ransac_confidence = ransac_confidence
         self.border_px = border_px
@@ -261,13 +264,16 @@ class KltTracker:
         """LK forward and backward: (N, 2) float32 positions in `cur`, (N,) int8 status codes
         (TRACKED, LOST or FB)."""
         p0 = prev_xy.reshape(-1, 1, 2).astype(np.float32)  # (N, 1, 2), as OpenCV's LK expects
-        p1, ok, _ = cv2.calcOpticalFlowPyrLK(prev, cur, p0, None, **self._lk)
+        # err: mean absolute grey-level difference of the window between the frames
+        p1, ok, err = cv2.calcOpticalFlowPyrLK(prev, cur, p0, None, **self._lk)
         p1 = p1.reshape(-1, 2)
         h, w = cur.shape
         b = self.border_px
-        inside = (p1[:, 0] >= b) & (p1[:, 0] <= w - 1 - b) & (p1[:, 1] >= b)
-        inside &= p1[:, 1] <= h - 1 - b
-        status = np.where((ok.ravel() == 1) & inside, TrackStatus.TRACKED, TrackStatus.LOST)
+        good = (ok.ravel() == 1) & (p1[:, 0] >= b) & (p1[:, 0] <= w - 1 - b) & (p1[:, 1] >= b)
+        good &= p1[:, 1] <= h - 1 - b
+        if self.lk_max_error is not None:
+            good &= err.ravel() <= self.lk_max_error
+        status = np.where(good, TrackStatus.TRACKED, TrackStatus.LOST)
         status = status.astype(np.int8)
         # the backward search starts at the true origin, as VINS-Mono's FLOW_BACK does
         back, ok_back, _ = cv2.calcOpticalFlowPyrLK(

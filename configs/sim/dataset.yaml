@@ -41,3 +41,9 @@ splits:
     - {seq: synth_city_odo_00, profile: city, seed: 400, duration_s: 30.0}
     - {seq: synth_suburb_odo_00, profile: suburb, seed: 410, duration_s: 20.0}
     - {seq: synth_dynamic_odo_00, profile: dynamic, seed: 420, duration_s: 20.0}
+    # heavy traffic: a bus or truck 9-14 m ahead in the ego's lane at the ego's speed, 7-24 % of
+    # every LiDAR scan on moving bodies (the case where dynamic points could mislead KISS-ICP)
+    - {seq: synth_dynamic_odo_01, profile: dynamic, seed: 421, duration_s: 20.0,
+       overrides: [street.heavy_share=1.0, street.ego_speed_follower_prob=1.0,
+                   "street.follower_gap_m=[9,14]", street.same_dir_per_100m=0.8,
+                   "street.cruise_mps=[3,6]"]}

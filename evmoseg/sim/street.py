@@ -28,6 +28,8 @@ from evmoseg.sim.world import Body, Material, World
 LANE_M = 1.75  # lateral offset of lane centres
 EGO_START_S = 15.0
 LOOKAHEAD_M = 90.0
+CAR_LENGTH_M = 4.4  # mean length of a moving car
+HEAVY_LENGTH_M = (9.0, 12.0)  # buses and trucks
 
 
 def camera_mount(cfg: SimConfig) -> np.ndarray:
@@ -324,9 +326,12 @@ class _Builder:
         n_t = len(self.ego_s)
         t = np.arange(n_t) / RATE_HZ
         span = self.traffic_area[1] - self.traffic_area[0]
-        # same direction: ahead of the ego in its lane, never closer than 9 m
+        # same direction: ahead of the ego in its lane, never closer than 9 m (centre to centre
+        # for a car; a heavy vehicle's centre lies further on by the extra half length)
         for _ in range(max(self.count(st.same_dir_per_100m, span), 0)):
-            gap = rng.uniform(12.0, 45.0)
+            gap = rng.uniform(*st.follower_gap_m)
+            # drawn only when asked for, so that worlds without heavy vehicles stay as they were
+            heavy = st.heavy_share > 0 and rng.random() < st.heavy_share
             if rng.random() < st.ego_speed_follower_prob:
                 s = self.ego_s + gap
             else:
@@ -334,7 +339,11 @@ class _Builder:
                 s = self.ego_s[0] + gap + np.concatenate([[0.0], np.cumsum(v[1:]) / RATE_HZ])
                 s = np.maximum(s, self.ego_s + 9.0)
                 s = np.maximum.accumulate(s)
-            self._driver(s, -LANE_M, 1.0, "car")
+            if heavy:
+                length = rng.uniform(*HEAVY_LENGTH_M)
+                self._driver(s + (length - CAR_LENGTH_M) / 2, -LANE_M, 1.0, "bus", length)
+            else:
+                self._driver(s, -LANE_M, 1.0, "car")
         # oncoming: opposite lane, entering from far ahead at staggered times
         for _ in range(self.count(st.oncoming_per_100m, span)):
             v = rng.uniform(*st.cruise_mps) * rng.uniform(0.8, 1.2)
@@ -356,11 +365,19 @@ class _Builder:
         for s_c, is_car in zip(self.crossing_s, self.crossing_is_car, strict=True):
             self._crosser(float(s_c), bool(is_car))
 
-    def _driver(self, s: np.ndarray, lateral: float, direction: float, kind: str) -> None:
+    def _driver(
+        self, s: np.ndarray, lateral: float, direction: float, kind: str, length: float = 0.0
+    ) -> None:
         rng = self.rng
         if kind == "car":
             mesh = self._car_mesh(rng.uniform(3.8, 5.0), rng.uniform(1.7, 2.0))
             mat = self.mat(rng.uniform(0.15, 0.9), "car", 0.4, 0.3)
+        elif kind == "bus":  # a box body of `length` on wheels' height, with a windscreen step
+            mesh = meshes.merge(
+                meshes.box((length, 2.5, 2.6), (0, 0, 0.35 + 1.3)),
+                meshes.box((length * 0.95, 2.4, 0.4), (-0.02 * length, 0, 2.95 + 0.2)),
+            )
+            mat = self.mat(rng.uniform(0.2, 0.9), "car", 0.6, 0.35)
         else:
             mesh = meshes.merge(
                 meshes.box((1.7, 0.15, 0.7), (0, 0, 0.35)),

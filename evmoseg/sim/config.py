@@ -38,7 +38,9 @@ class StreetConfig(Config):
     crossing_pedestrians_per_100m: float = 0.6
     cyclists_per_100m: float = 0.6
     ego_speed_follower_prob: float = 0.3
-    follower_gap_m: tuple[float, float] = (12.0, 45.0)  # same-direction vehicles ahead, bumper gap
+    # same-direction vehicles ahead: ego origin to a car's centre (a bus's rear sits where the
+    # rear of a car of mean length would)
+    follower_gap_m: tuple[float, float] = (12.0, 45.0)
     heavy_share: float = 0.0  # buses / trucks among the same-direction vehicles
     undulation_m: float = 0.25
     roughness_m: float = 0.05

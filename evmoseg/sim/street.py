@@ -326,8 +326,7 @@ class _Builder:
         n_t = len(self.ego_s)
         t = np.arange(n_t) / RATE_HZ
         span = self.traffic_area[1] - self.traffic_area[0]
-        # same direction: ahead of the ego in its lane, never closer than 9 m (centre to centre
-        # for a car; a heavy vehicle's centre lies further on by the extra half length)
+        # same direction: ahead of the ego in its lane, a car's centre never closer than 9 m
         for _ in range(max(self.count(st.same_dir_per_100m, span), 0)):
             gap = rng.uniform(*st.follower_gap_m)
             # drawn only when asked for, so that worlds without heavy vehicles stay as they were
@@ -372,7 +371,7 @@ class _Builder:
         if kind == "car":
             mesh = self._car_mesh(rng.uniform(3.8, 5.0), rng.uniform(1.7, 2.0))
             mat = self.mat(rng.uniform(0.15, 0.9), "car", 0.4, 0.3)
-        elif kind == "bus":  # a box body of `length` on wheels' height, with a windscreen step
+        elif kind == "bus":  # a box body of `length` above the wheels, with a roof box
             mesh = meshes.merge(
                 meshes.box((length, 2.5, 2.6), (0, 0, 0.35 + 1.3)),
                 meshes.box((length * 0.95, 2.4, 0.4), (-0.02 * length, 0, 2.95 + 0.2)),

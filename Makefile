@@ -84,17 +84,20 @@ ablation-lite: setup
 
 # Every stored result the tables read, on the synthetic test and odometry splits, then the tables
 # (the applications segment each sequence once into out/<seq>/segmentation and share it).
+# The simulator mounts its IMU at the LiDAR (graph.imu.T_lidar_imu: identity), so odometry fuses
+# it as a third source here; DSEC ships no LiDAR-IMU calibration (off by default).
 TEST_SEQS := synth_city_test_00 synth_suburb_test_00 synth_dynamic_test_00
 ODOMETRY_SEQS := synth_city_odo_00 synth_suburb_odo_00 synth_dynamic_odo_00 synth_dynamic_odo_01
 results-lite: setup
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2
 	$(PY) -m evaluation.split --split test --checkpoint checkpoints/evmoseg-lite-synthetic.pt --out out/segmentation/lite
 	for s in $(TEST_SEQS); do \
-	  for app in keypoints ground odometry; do \
+	  for app in keypoints ground; do \
 	    $(PY) -m applications.$$app --seq $$s --masks model --out out --no-progress || exit 1; \
 	  done; \
 	done
-	for s in $(ODOMETRY_SEQS); do \
-	  $(PY) -m applications.odometry --seq $$s --masks model --out out --no-progress || exit 1; \
+	for s in $(TEST_SEQS) $(ODOMETRY_SEQS); do \
+	  $(PY) -m applications.odometry --seq $$s --masks model --out out --no-progress \
+	    --set graph.imu.enabled=true || exit 1; \
 	done
 	$(PY) -m evaluation.tables --results out --out out/tables.md

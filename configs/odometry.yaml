@@ -54,6 +54,10 @@ graph:                      # GTSAM; sigmas are rotation (rad) x y z, then trans
   lidar: auto               # auto (masked when masks are used) | raw | masked
   prior_sigmas: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4]
   lidar_sigmas: [0.001, 0.0003, 0.001, 0.01, 0.015, 0.05]
+  # KISS-ICP over 10 windows (same drives): barely above one window, as it registers to a map;
+  # factors over that span keep a third source (the IMU) from pulling the LiDAR (0: none)
+  lidar_baseline_windows: 10
+  lidar_baseline_sigmas: [0.004, 0.001, 0.004, 0.035, 0.055, 0.08]
   events_sigmas: [0.0015, 0.0025, 0.0035, 0.015, 0.022, 0.12]
   gap_sigmas: [1.0, 1.0, 1.0, 10.0, 10.0, 10.0]
   window_s: 0.1

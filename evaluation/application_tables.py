@@ -626,6 +626,9 @@ def _odometry_flags(runs: Sequence[AppRun]) -> list[str]:
         flags = (r.metrics or {}).get("flags")
         if flags:
             notes.append(f"{r.sequence}: flags {flags}")
+        fused_from = (r.metrics or {}).get("fused_sources")
+        if fused_from:
+            notes.append(f"{r.sequence}: fused from {' + '.join(fused_from)}")
         rtf = finite((r.metrics or {}).get("backend_realtime_factor"))
         if rtf is not None:
             notes.append(f"{r.sequence}: pose-graph back end real-time factor {rtf:.1f}")

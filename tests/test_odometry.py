@@ -188,6 +188,34 @@ def test_two_factors_fuse_as_information_weighted_mean():
     assert fused.covariances[1, 3, 3] == pytest.approx(1 / (100 + 25), rel=1e-3)
 
 
+def test_baseline_factors_hold_a_source_over_its_span():
+    """Known answer: per window source A says 1.0 m, B 1.1 m (same sigma 0.1); A's factor over
+    all 10 windows says 10 m (sigma 0.1). Equal windows x minimise
+    sum (x-1)^2 + (x-1.1)^2 over 0.1^2 + (10x - 10)^2 / 0.1^2: x = 1210 / 1200."""
+    n = 10
+    t_us = np.arange(n + 1) * 100_000
+    sig = (0.01,) * 3 + (0.1,) * 3
+    a = np.stack([pose(t=(0, 0, 1.0))] * n)
+    b = np.stack([pose(t=(0, 0, 1.1))] * n)
+
+    def total(T_a: np.ndarray, baseline: int) -> float:
+        sources = [
+            MotionSource("lidar", T_a, sig, baseline=baseline, baseline_sigmas=sig),
+            MotionSource("events", b, sig),
+        ]
+        fused = fuse_motions(t_us, sources, PRIOR, GAP, **NO_ROBUST)
+        return fused.T_world_cam[-1, 2, 3]
+
+    assert total(a, 0) == pytest.approx(10.5, abs=1e-6)
+    assert total(a, n) == pytest.approx(10 * 1210 / 1200, abs=1e-6)
+    # a span with a window the source did not measure gives no factor
+    gap = a.copy()
+    gap[4] = np.nan
+    assert total(gap, n) == pytest.approx(total(gap, 0), abs=1e-9)
+    with pytest.raises(ValueError, match="baseline_sigmas"):
+        fuse_motions(t_us, [MotionSource("lidar", a, sig, baseline=n)], PRIOR, GAP)
+
+
 def test_graph_converges_back_and_isam2_agrees():
     n = 60
     truth = chain(drive(n))

@@ -123,6 +123,10 @@ class PoseGraphConfig(Config):
     prior_sigmas: Sigmas = (1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
     # per-window error std against GT on the validation split (configs/odometry.yaml)
     lidar_sigmas: Sigmas = (0.001, 0.0003, 0.001, 0.01, 0.015, 0.05)
+    # KISS-ICP's error over lidar_baseline_windows windows (same split): it hardly grows with the
+    # span (the map anchors it), which the per-window factors alone cannot say; 0: no such factors
+    lidar_baseline_windows: int = Field(10, ge=0)
+    lidar_baseline_sigmas: Sigmas = (0.004, 0.001, 0.004, 0.035, 0.055, 0.08)
     events_sigmas: Sigmas = (0.0015, 0.0025, 0.0035, 0.015, 0.022, 0.12)
     gap_sigmas: Sigmas = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)  # a window no source measured
     window_s: float = Field(0.1, gt=0)

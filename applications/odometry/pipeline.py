@@ -359,6 +359,8 @@ class OdometryPipeline:
                 relative_motions(poses[lidar_name]),
                 g.lidar_sigmas,
                 covered=covered[:-1] & covered[1:],
+                baseline=g.lidar_baseline_windows,
+                baseline_sigmas=g.lidar_baseline_sigmas,
             ),
             MotionSource("events", relative_motions(poses["events"]), g.events_sigmas, robust=True),
         ]

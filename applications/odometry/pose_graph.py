@@ -2,9 +2,13 @@
 
 One key X(k) per window end (camRect0 pose T_world_cam at t_us[k]), a prior on X(0), and for
 every source a between factor X(k) -> X(k+1) per window it measured, all on the same keys (two
-factors on the same keys fuse as an information-weighted mean). Noise sigmas are gtsam's order:
-ROTATION first (rad), then translation (m). Sources may carry a robust kernel (Huber by
-default for the events). Rotations are orthonormalised with Rot3.ClosestTo before use.
+factors on the same keys fuse as an information-weighted mean). A source whose error does not
+grow as a random walk (KISS-ICP registers to a map: its error over 10 scans is barely larger
+than over one) also gives factors X(k) -> X(k+n) over `baseline` windows with their own sigmas,
+so the graph does not let a third source (the IMU) pull it over longer spans. Noise sigmas
+are gtsam's order: ROTATION first (rad), then translation (m). Sources may carry a robust
+kernel (Huber by default for the events). Rotations are orthonormalised with Rot3.ClosestTo
+before use.
 
 Divergence: `check_motions` flags motions that are not finite, too fast, or not rotations.
 Non-finite motions are dropped, the other flagged ones are kept with sigmas scaled up by
@@ -45,7 +49,8 @@ class MotionSource:
     the source has no measurement; sigmas: (6,) per window of window_s seconds, rotation first
     (rad, m); robust: wrap its factors in the robust kernel; covered: (K-1,) bool windows the
     source should have measured (None: all), so a NaN there is a divergence, elsewhere a gap
-    in coverage (e.g. before the first LiDAR scan).
+    in coverage (e.g. before the first LiDAR scan); baseline: n > 1 adds a factor over every n
+    consecutive unflagged windows (their chained motion) with baseline_sigmas (6,), 0 = none.
     """
 
     name: str
@@ -53,6 +58,8 @@ class MotionSource:
     sigmas: tuple[float, ...]
     robust: bool = False
     covered: np.ndarray | None = None
+    baseline: int = 0
+    baseline_sigmas: tuple[float, ...] | None = None
 
     @property
     def measured(self) -> np.ndarray:
@@ -210,12 +217,29 @@ def _build_graph(
             factors_at[k + 1].append(graph.size() - 1)
             factors.append(_Factor(src.name, int(k), meas, np.asarray(src.sigmas) * scale))
         measured_any |= ok | bad
+        _add_baseline_factors(graph, factors_at, src, ok, weights[src.name], robust, robust_k)
     gaps = np.flatnonzero(~measured_any)
     for k in gaps:
         noise = _noise(gap_sigmas, scale_dt[k])
         graph.add(gtsam.BetweenFactorPose3(X(int(k)), X(int(k) + 1), gtsam.Pose3(), noise))
         factors_at[k + 1].append(graph.size() - 1)
     return graph, factors_at, factors, gaps
+
+
+def _add_baseline_factors(graph, factors_at, src: MotionSource, ok, weight, robust, robust_k):
+    """Factors X(k) -> X(k+n) of `src` over every n = src.baseline consecutive usable (ok)
+    windows: their chained motion, baseline_sigmas times the source's weight."""
+    n = src.baseline
+    if n <= 1:
+        return
+    if src.baseline_sigmas is None:
+        raise ValueError(f"{src.name}: baseline {n} needs baseline_sigmas")
+    run = np.convolve(ok.astype(np.int64), np.ones(n, np.int64), "valid")  # (K-n,) usable count
+    noise = _noise(src.baseline_sigmas, weight, robust if src.robust else "none", robust_k)
+    for k in np.flatnonzero(run == n):
+        meas = to_pose3(chain(src.T_rel[k : k + n])[-1])
+        graph.add(gtsam.BetweenFactorPose3(X(int(k)), X(int(k) + n), meas, noise))
+        factors_at[k + n].append(graph.size() - 1)
 
 
 def dense_marginals(graph: gtsam.NonlinearFactorGraph, result: gtsam.Values, k_keys: int):

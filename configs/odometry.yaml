@@ -53,7 +53,7 @@ graph:                      # GTSAM; sigmas are rotation (rad) x y z, then trans
   mode: batch               # batch (Levenberg-Marquardt) | isam2
   lidar: auto               # auto (masked when masks are used) | raw | masked
   prior_sigmas: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4]
-  lidar_sigmas: [0.001, 0.0003, 0.001, 0.01, 0.015, 0.05]
+  lidar_sigmas: [0.0012, 0.0005, 0.0017, 0.021, 0.032, 0.081]   # KISS-ICP with 1.5 m voxels
   # KISS-ICP over 10 windows (same drives): barely above one window, as it registers to a map;
   # factors over that span keep a third source (the IMU) from pulling the LiDAR (0: none)
   lidar_baseline_windows: 10

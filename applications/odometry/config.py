@@ -122,7 +122,7 @@ class PoseGraphConfig(Config):
     lidar: Literal["auto", "raw", "masked"] = "auto"
     prior_sigmas: Sigmas = (1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
     # per-window error std against GT on the validation split (configs/odometry.yaml)
-    lidar_sigmas: Sigmas = (0.001, 0.0003, 0.001, 0.01, 0.015, 0.05)
+    lidar_sigmas: Sigmas = (0.0012, 0.0005, 0.0017, 0.021, 0.032, 0.081)
     # KISS-ICP's error over lidar_baseline_windows windows (same split): it hardly grows with the
     # span (the map anchors it), which the per-window factors alone cannot say; 0: no such factors
     lidar_baseline_windows: int = Field(10, ge=0)

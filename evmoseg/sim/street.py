@@ -338,11 +338,7 @@ class _Builder:
                 s = self.ego_s[0] + gap + np.concatenate([[0.0], np.cumsum(v[1:]) / RATE_HZ])
                 s = np.maximum(s, self.ego_s + 9.0)
                 s = np.maximum.accumulate(s)
-            if heavy:
-                length = rng.uniform(*HEAVY_LENGTH_M)
-                self._driver(s + (length - CAR_LENGTH_M) / 2, -LANE_M, 1.0, "bus", length)
-            else:
-                self._driver(s, -LANE_M, 1.0, "car")
+            self._driver(s, -LANE_M, 1.0, "bus" if heavy else "car")
         # oncoming: opposite lane, entering from far ahead at staggered times
         for _ in range(self.count(st.oncoming_per_100m, span)):
             v = rng.uniform(*st.cruise_mps) * rng.uniform(0.8, 1.2)
@@ -364,14 +360,16 @@ class _Builder:
         for s_c, is_car in zip(self.crossing_s, self.crossing_is_car, strict=True):
             self._crosser(float(s_c), bool(is_car))
 
-    def _driver(
-        self, s: np.ndarray, lateral: float, direction: float, kind: str, length: float = 0.0
-    ) -> None:
+    def _driver(self, s: np.ndarray, lateral: float, direction: float, kind: str) -> None:
+        """An actor of `kind` (car, bus, cyclist) whose centre follows route positions s; a bus
+        sits further on by its extra half length, so that its rear is where a car's would be."""
         rng = self.rng
         if kind == "car":
             mesh = self._car_mesh(rng.uniform(3.8, 5.0), rng.uniform(1.7, 2.0))
             mat = self.mat(rng.uniform(0.15, 0.9), "car", 0.4, 0.3)
-        elif kind == "bus":  # a box body of `length` above the wheels, with a roof box
+        elif kind == "bus":  # a box body above the wheels, with a roof box
+            length = rng.uniform(*HEAVY_LENGTH_M)
+            s = s + direction * (length - CAR_LENGTH_M) / 2
             mesh = meshes.merge(
                 meshes.box((length, 2.5, 2.6), (0, 0, 0.35 + 1.3)),
                 meshes.box((length * 0.95, 2.4, 0.4), (-0.02 * length, 0, 2.95 + 0.2)),

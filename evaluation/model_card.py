@@ -90,6 +90,14 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
     windows = "window" if model.tam_memory == 1 else "windows"
     tam = f"on (memory: {model.tam_memory} previous {windows})" if model.tam else "off"
+    counts = ""
+    if model.counts is not None:
+        scale, exponent = model.counts
+        counts = (
+            f" The counts of a window are rescaled to those of the training sensors ({scale:g}"
+            f" network pixels per sensor pixel; `count_factor`, exponent {exponent:g}), so that"
+            " another sensor resolution feeds the networks counts of the training range."
+        )
     threshold = checkpoint_mask_threshold(ckpt)
     val = ckpt.get("metrics") or {}
     if "val_threshold" in val:
@@ -106,8 +114,9 @@ stages, U-Net decoders {list(model.decoder_channels)}, temporal attention {tam} 
 stride-{2**model.encoder_stages} bottleneck; {nets}, flow and segmentation networks,
 {n_params / 1e6:.2f} M parameters), trained on {world} only, at {res[0]}x{res[1]}
 network input. The pipeline resizes
-event windows of any sensor resolution to that input and the masks back. A pixel is moving where
-its probability reaches {threshold:.2f}: {calibration}; `--set mask_threshold=...` changes it.
+event windows of any sensor resolution to that input and the masks back.{counts} A pixel is
+moving where its probability reaches {threshold:.2f}: {calibration}; `--set mask_threshold=...`
+changes it.
 
 **Data.** `{data_config}` (generated with `python -m evmoseg.sim.dataset`): train
 {data.get("train")}, validation {data.get("val")}; the test split

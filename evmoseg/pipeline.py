@@ -30,7 +30,7 @@ from evmoseg.checkpoint import (
 )
 from evmoseg.errors import EvmosegError
 from evmoseg.events.array import Events, rescale
-from evmoseg.events.frame_stack import event_frame_stack
+from evmoseg.events.frame_stack import count_factor, event_frame_stack
 from evmoseg.geometry import (
     ego_motion_compensate,
     exp_se3,
@@ -249,6 +249,8 @@ class MotionSegmenter:
         w, h = self.model_resolution
         ev = rescale(events, self.sx, self.sy, w, h)
         s = event_frame_stack(ev, t0_us, t1_us, self.cfg.num_bins, h, w)
+        if self.cfg.counts is not None:
+            s *= count_factor(self.sx, self.sy, *self.cfg.counts)
         return torch.from_numpy(s)[None].to(self.device)
 
     @torch.no_grad()

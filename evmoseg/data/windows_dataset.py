@@ -44,7 +44,7 @@ from evmoseg.data.sequence import Sequence, open_sequence_path
 from evmoseg.data.windows import window_bounds
 from evmoseg.errors import DataError
 from evmoseg.events.array import Events, rescale
-from evmoseg.events.frame_stack import event_frame_stack
+from evmoseg.events.frame_stack import count_factor, event_frame_stack
 from evmoseg.events.reversal import reverse_events
 from evmoseg.geometry import flip_pose
 
@@ -123,14 +123,18 @@ class WindowDataset(Dataset):
         masks: MaskConfig | None = None,
         gt_kinds: frozenset[GroundTruthKind] = ALL_GROUND_TRUTH,
         stacks: bool = True,
+        counts: tuple[float, float] | None = None,
     ):
         """stacks=False leaves out the event stacks (stack, stack_rev, prev_stacks): for
-        samples whose network inputs come from elsewhere (`evmoseg.train.input_cache`)."""
+        samples whose network inputs come from elsewhere (`evmoseg.train.input_cache`).
+        counts: the model's (counts_at_scale, counts_exponent) (`ModelConfig`), to rescale the
+        counts of every stack from the sample's own scale, augmentation included."""
         unknown = set(gt_kinds) - ALL_GROUND_TRUTH
         if unknown:
             raise ValueError(f"unknown ground-truth kinds {sorted(unknown)}")
         self.config, self.seed, self.epoch = config, seed, 0
         self.load, self.stacks = frozenset(gt_kinds), stacks
+        self.counts = counts
         self.masks = masks or MaskConfig()
         self.tol = config.time_tolerance_us
         # the training loop switches augmentation off for the last epochs
@@ -214,7 +218,10 @@ class WindowDataset(Dataset):
         sub = rescale(ev, sx, sy, w, h, ox, oy)
         if flip:
             sub["x"] = (w - 1) - sub["x"]
-        return event_frame_stack(sub, t0, t1, self.config.num_bins, h, w)
+        stack = event_frame_stack(sub, t0, t1, self.config.num_bins, h, w)
+        if self.counts is not None:
+            stack *= count_factor(sx, sy, *self.counts)
+        return stack
 
     def _flow(self, flow: np.ndarray, valid: np.ndarray, tf) -> tuple[np.ndarray, np.ndarray]:
         f = resample_flow(flow, tf, cv2.INTER_NEAREST)

@@ -7,7 +7,12 @@ from pydantic import Field
 
 from evmoseg.config import Config
 from evmoseg.events.array import Events, empty_events, num_events, polarity_to_sign, select
-from evmoseg.events.frame_stack import EventFrameStack, event_frame_stack, event_frame_stack_torch
+from evmoseg.events.frame_stack import (
+    EventFrameStack,
+    count_factor,
+    event_frame_stack,
+    event_frame_stack_torch,
+)
 from evmoseg.events.reversal import reverse_events
 from evmoseg.events.voxel_grid import VoxelGrid, voxel_grid
 
@@ -36,6 +41,7 @@ __all__ = [
     "VoxelGrid",
     "build_representation",
     "empty_events",
+    "count_factor",
     "event_frame_stack",
     "event_frame_stack_torch",
     "num_events",

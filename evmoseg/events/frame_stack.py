@@ -68,6 +68,22 @@ def bin_edges(t_us: np.ndarray, t_start_us: int, t_end_us: int, num_bins: int) -
     return np.append(np.searchsorted(t_us, first_us, side="left"), t_us.size)
 
 
+def count_factor(
+    sx: float, sy: float, counts_at_scale: float | None, exponent: float = 1.0
+) -> float:
+    """Factor on the counts of a stack binned at (sx, sy) model pixels per sensor pixel so that
+    they match those learned at `counts_at_scale`: (sqrt(sx sy) / counts_at_scale) ** exponent
+    (1.0 when counts_at_scale is None: raw counts).
+
+    A model pixel gathers the events of the sensor pixels it covers, so its counts grow with
+    the linear scale 1 / sqrt(sx sy): about with its square for an edge on a textureless
+    background, less where a coarser sensor averages fine texture away.
+    """
+    if counts_at_scale is None:
+        return 1.0
+    return float((np.sqrt(sx * sy) / counts_at_scale) ** exponent)
+
+
 def event_frame_stack(
     events: Events,
     t_start_us: int,

@@ -37,7 +37,13 @@ class ModelConfig(Config):
     tam, tam_heads, tam_memory: temporal attention at the segmentation bottleneck, its heads and
     the number of previous steps the caller keeps as memory at inference.
     use_mc, use_flow: segmentation input is the motion-compensated stack (else the raw one), and
-    the predicted flow is concatenated to it."""
+    the predicted flow is concatenated to it.
+    counts_at_scale, counts_exponent: model pixels per sensor pixel (linear) at which the
+    networks learned their event counts, and the power of the scale ratio that rescales the
+    counts of a stack binned at another scale (`evmoseg.events.frame_stack.count_factor`), so
+    that a sensor of another resolution feeds the networks counts of the training range; the
+    exponent was chosen on validation drives seen at 160x120 and 640x480
+    (docs/CONFIGURATION.md#sensor-resolution). counts_at_scale None: raw counts."""
 
     encoder: Literal["resnet34", "resnet18"] = "resnet34"
     encoder_stages: int = Field(5, ge=3, le=5)
@@ -57,6 +63,8 @@ class ModelConfig(Config):
     tam_memory: int = Field(1, ge=1)
     use_mc: bool = True
     use_flow: bool = True
+    counts_at_scale: float | None = Field(None, gt=0)
+    counts_exponent: float = Field(1.33, ge=0)
     architecture: Literal["ours", "evimo", "evimo_ecn"] = "ours"
 
     @model_validator(mode="after")
@@ -75,6 +83,13 @@ class ModelConfig(Config):
                 f"max_depth_m ({self.max_depth_m}) must exceed min_depth_m ({self.min_depth_m})"
             )
         return self
+
+    @property
+    def counts(self) -> tuple[float, float] | None:
+        """(counts_at_scale, counts_exponent), or None for raw counts."""
+        if self.counts_at_scale is None:
+            return None
+        return self.counts_at_scale, self.counts_exponent
 
     @property
     def bottleneck_channels(self) -> int:

@@ -65,7 +65,14 @@ def compute_inputs(
         return [torch.cat(part) for part in parts]
 
     own = windows.config.model_copy(update={"history": 0})
-    current = WindowDataset(windows.paths, own, windows.seed, windows.masks, frozenset())
+    current = WindowDataset(
+        windows.paths,
+        own,
+        windows.seed,
+        windows.masks,
+        frozenset(),
+        counts=windows.counts,
+    )
     fwd, rev = run(current, ("stack", "stack_rev"))
     out = {"seg_input": fwd, "seg_input_rev": rev}
     if not history:
@@ -172,9 +179,16 @@ def cached_input_dataset(
         windows.seed,
         windows.masks,
         frozenset(),
+        counts=windows.counts,
     )
     inputs = compute_inputs(nets, model, plain, device, batch_size, num_workers)
     samples = WindowDataset(
-        windows.paths, windows.config, windows.seed, windows.masks, windows.load, stacks=False
+        windows.paths,
+        windows.config,
+        windows.seed,
+        windows.masks,
+        windows.load,
+        stacks=False,
+        counts=windows.counts,
     )
     return CachedInputDataset(samples, inputs, model.use_flow)

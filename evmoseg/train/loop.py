@@ -191,8 +191,8 @@ def trained_checkpoint_nets(ckpt: dict) -> set[str]:
     return set(names) if names is not None else set(TRAINED_NETS.get(ckpt.get("stage", ""), ()))
 
 
-# Model settings that scale network outputs without showing in the weights: a frozen network
-# loaded under other values would silently predict other depths, motions or flows.
+# Model settings that scale network inputs or outputs without showing in the weights: a frozen
+# network loaded under other values would silently predict other depths, motions or flows.
 OUTPUT_SCALES = (
     "num_bins",
     "min_depth_m",
@@ -201,6 +201,8 @@ OUTPUT_SCALES = (
     "pose_translation_scale",
     "flow_scale",
     "homography_scale",
+    "counts_at_scale",
+    "counts_exponent",
 )
 
 
@@ -300,7 +302,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
         windows = windows.model_copy(update={"history": cfg.model.tam_memory})
     train_seqs = resolve_sequences(root, cfg.data.train)
     needs = stage_ground_truth(cfg.stage, cfg.model)
-    train_ds = WindowDataset(train_seqs, windows, cfg.seed, cfg.data.masks, needs)
+    counts = cfg.model.counts
+    train_ds = WindowDataset(train_seqs, windows, cfg.seed, cfg.data.masks, needs, counts=counts)
     if cfg.cache_inputs:
         train_ds = _cached(cfg, nets, train_ds, device)
     sampler = EpochSampler(len(train_ds), cfg.seed, rank, world)
@@ -317,7 +320,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> Trai
             update={"augment": windows.augment.model_copy(update={"enabled": False})}
         )
         val_seqs = resolve_sequences(root, cfg.data.val)
-        val_ds = WindowDataset(val_seqs, val_windows, cfg.seed, cfg.data.masks, needs)
+        val_ds = WindowDataset(
+            val_seqs, val_windows, cfg.seed, cfg.data.masks, needs, counts=counts
+        )
         if cfg.cache_inputs:
             val_ds = _cached(cfg, nets, val_ds, device)
         val_loader = DataLoader(

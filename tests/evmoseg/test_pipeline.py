@@ -85,6 +85,20 @@ def test_model_resolution_differs_from_sensor():
     assert s.stack(random_events(5000, 200, 150), 0, 100_000).sum() != 0
 
 
+def test_counts_are_rescaled_to_the_training_scale():
+    cfg = lite_config().model_copy(update={"decoder_channels": (32, 16, 16)})
+    K = np.array([[180.0, 0, 99.5], [0, 180.0, 74.5], [0, 0, 1]])
+    events = random_events(5000, 200, 150)
+    raw = MotionSegmenter(build_networks(cfg), cfg, K, (200, 150), (100, 75))
+    # learned at 4 sensor pixels per model pixel (linear law): this sensor's are twice as many
+    fine = cfg.model_copy(update={"counts_at_scale": 0.25, "counts_exponent": 1.0})
+    scaled = MotionSegmenter(build_networks(fine), fine, K, (200, 150), (100, 75))
+    torch.testing.assert_close(scaled.stack(events, 0, 100_000), 2 * raw.stack(events, 0, 100_000))
+    same = cfg.model_copy(update={"counts_at_scale": 0.5})
+    at_own = MotionSegmenter(build_networks(same), same, K, (200, 150), (100, 75))
+    torch.testing.assert_close(at_own.stack(events, 0, 100_000), raw.stack(events, 0, 100_000))
+
+
 def test_nan_output_is_reported_with_the_window_time():
     s = segmenter()
     with torch.no_grad():

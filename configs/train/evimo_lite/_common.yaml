@@ -7,6 +7,7 @@ model:
   encoder: resnet18
   encoder_stages: 3
   decoder_channels: [64, 32, 16]
+  counts_at_scale: 0.461983  # the DAVIS346's 346x260 seen at 160x120
 data:
   val: [box/val/*, fast/val/*, floor/val/*, table/val/*, wall/val/*]
   windows:

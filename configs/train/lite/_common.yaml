@@ -7,6 +7,7 @@ model:
   decoder_channels: [64, 32, 16]
   pose_scale: 0.05
   pose_translation_scale: 1.0
+  counts_at_scale: 0.5  # 320x240 sensors seen at 160x120
 data:
   train: [synth_city_00, synth_city_01, synth_city_02, synth_city_03, synth_city_04, synth_city_05, synth_suburb_00, synth_suburb_01, synth_suburb_02, synth_suburb_03, synth_dynamic_00, synth_dynamic_01, synth_dynamic_02, synth_dynamic_03, synth_dynamic_04, synth_dynamic_05, synth_city_06, synth_city_07, synth_city_08, synth_city_09, synth_city_10, synth_city_11]
   val: [synth_city_val_00, synth_city_val_01, synth_dynamic_val_00]

@@ -38,6 +38,24 @@ def test_samples_at_model_resolution(seq_dir):
     assert not bool(ds[4]["has_depth_fwd"])  # the last window's end has no disparity GT
 
 
+def test_counts_rescaled_to_the_model_scale_augmentation_included(seq_dir):
+    cfg = WindowDataConfig(resolution=(64, 48))
+    raw = WindowDataset([seq_dir], cfg)[2]["stack"]
+    # the sample's scale is 64 / 96: at counts_at_scale 1/3 its counts double
+    torch.testing.assert_close(
+        WindowDataset([seq_dir], cfg, counts=(1 / 3, 1.0))[2]["stack"], 2 * raw
+    )
+    aug = cfg.model_copy(update={"augment": AugmentConfig(enabled=True, hflip=0.0)})
+    plain, scaled = (
+        WindowDataset([seq_dir], aug),
+        WindowDataset([seq_dir], aug, counts=(1.0, 1.5)),
+    )
+    sx, sy = plain.sample_transform(2, 96, 72)[:2]
+    factor = float(np.sqrt(sx * sy)) ** 1.5  # the augmented scale, not the unaugmented 2/3
+    assert not np.isclose(factor, 2 / 3)
+    torch.testing.assert_close(scaled[2]["stack"], factor * plain[2]["stack"])
+
+
 def test_augmentation_deterministic_and_consistent(seq_dir):
     aug = AugmentConfig(enabled=True, crop=(48, 32), hflip=1.0)
     ds = WindowDataset([seq_dir], WindowDataConfig(resolution=(64, 48), augment=aug), seed=3)

@@ -12,6 +12,7 @@ from evmoseg.events import (
     EventsConfig,
     VoxelGrid,
     build_representation,
+    count_factor,
     empty_events,
     event_frame_stack,
     event_frame_stack_torch,
@@ -163,3 +164,13 @@ def test_build_representation_from_config():
     assert isinstance(rep, EventFrameStack) and rep.num_channels == 10
     rep = build_representation(EventsConfig(representation="voxel_grid", num_bins=5), 48, 64)
     assert isinstance(rep, VoxelGrid) and rep.num_channels == 5
+
+
+def test_count_factor_matches_the_counts_a_model_pixel_gathers():
+    assert count_factor(0.5, 0.5, None) == 1.0  # raw counts
+    assert count_factor(0.5, 0.5, 0.5) == pytest.approx(1.0)  # the training scale itself
+    assert count_factor(1.0, 1.0, 0.5) == pytest.approx(2.0)  # a sensor at the model size
+    assert count_factor(0.25, 0.25, 0.5) == pytest.approx(0.5)  # a sensor twice as fine
+    assert count_factor(0.5, 0.125, 0.25) == pytest.approx(1.0)  # the geometric mean
+    assert count_factor(1.0, 1.0, 0.5, exponent=2.0) == pytest.approx(4.0)  # area law
+    assert count_factor(0.25, 0.25, 0.5, exponent=0.0) == 1.0

@@ -8,7 +8,9 @@ and done.json (evmoseg.segmentation.results describes each file). The run resume
 windows are kept when run.json names the same layout, checkpoint content and config (else it
 starts over), and the folder counts as complete only once done.json exists. The library is
 evmoseg.segmentation. --rerun FILE.rrd also logs every window (events, mask, probability,
-flow, depth) to a rerun recording (docs/VIEWING.md).
+flow, depth) to a rerun recording (docs/VIEWING.md). --stream follows a DSEC-layout sequence
+whose events.h5 is still being recorded and writes each window as soon as its events are in,
+until the file has not grown for stream.idle_s (docs/OUTPUTS.md#streaming).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from evmoseg.cli import (
     main_entry,
     recording_target,
 )
+from evmoseg.errors import ConfigError
 from evmoseg.paths import DEFAULT_CHECKPOINT
 
 
@@ -43,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", default="out", help="output folder (default: out)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--stream",
+        action="store_true",
+        help="follow a live events.h5 (HDF5 SWMR, DSEC layout) window by window",
+    )
     add_rerun_args(parser)
     add_config_args(parser)
     return parser
@@ -57,6 +65,14 @@ def run(args: argparse.Namespace) -> int:
     from evmoseg.viz.recording import open_recording
 
     cfg = load_command_config(SegmentConfig, args)
+    if args.stream:
+        from evmoseg.segmentation.stream import open_live, segment_stream
+
+        if args.rerun or args.rerun_spawn:
+            raise ConfigError("--stream writes no rerun recording")
+        seq = open_live(resolve_data_root(args.data_root), args.seq, cfg)
+        print(f"wrote {segment_stream(seq, Path(args.checkpoint), Path(args.out), cfg, args.seq)}")
+        return 0
     seq = open_sequence(resolve_data_root(args.data_root), args.seq)
     target = recording_target(args)
     with open_recording(target, seq.name, seq.start_us) as recording:

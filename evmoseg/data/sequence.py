@@ -151,9 +151,13 @@ def _unknown_format(path: Path) -> DataError:
     return DataError(path, f"{what}: {expected}")
 
 
-def open_sequence(data_root: str | Path, name: str, config: DataConfig | None = None) -> Sequence:
-    """Open sequence `name` under `data_root`, finding its split (one of SPLITS) and format."""
+def open_sequence(
+    data_root: str | Path, name: str, config: DataConfig | None = None, live: bool = False
+) -> Sequence:
+    """Open sequence `name` under `data_root`, finding its split (one of SPLITS) and format.
+    live: a DSEC-layout sequence whose events.h5 is still being recorded (`DsecSequence`)."""
     from evmoseg.data.config import DataConfig
+    from evmoseg.data.dsec.sequence import DsecSequence
 
     config = config or DataConfig()
     data_root = Path(data_root)
@@ -162,6 +166,10 @@ def open_sequence(data_root: str | Path, name: str, config: DataConfig | None = 
     found = [p for p in candidate_paths(data_root, name) if p.exists()]
     for path in found:
         fmt = detect_format(path)
+        if fmt is not None and live:
+            if fmt.name != "dsec":
+                raise DataError(path, "a live recording must be in the DSEC layout")
+            return DsecSequence(path, config, live=True)
         if fmt is not None:
             return fmt.open(path, config)
     if found:

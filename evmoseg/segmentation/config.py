@@ -9,6 +9,14 @@ from evmoseg.data.windows import SlicerConfig
 from evmoseg.pose_refinement import PoseRefinementConfig
 
 
+class StreamConfig(Config):
+    """`segment --stream`: how often the live events.h5 is polled, and how long it may stay
+    unchanged before the recording counts as ended."""
+
+    poll_ms: int = Field(10, gt=0)
+    idle_s: float = Field(5.0, gt=0)
+
+
 class SegmentConfig(Config):
     """Root config of `python -m evmoseg.segment`."""
 
@@ -26,3 +34,4 @@ class SegmentConfig(Config):
     # (pose_refinement.iterations=0: the net's own)
     pose_refinement: PoseRefinementConfig = PoseRefinementConfig()
     device: str = "cpu"
+    stream: StreamConfig = StreamConfig()

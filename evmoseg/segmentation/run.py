@@ -21,6 +21,7 @@ from evmoseg.segmentation.results import (
 )
 
 if TYPE_CHECKING:
+    from evmoseg.data.ground_truth import GroundTruth
     from evmoseg.pipeline import MotionSegmenter, WindowResult
     from evmoseg.viz.recording import Recording
 
@@ -47,34 +48,12 @@ def segment_sequence(
     cfg.pose_refinement.batch_windows windows; a window's row is written once its motion is."""
     from tqdm import tqdm
 
-    from evmoseg.config import save_config
-    from evmoseg.data.ground_truth import ground_truth
-    from evmoseg.data.sequence import check_sequence_name
     from evmoseg.data.windows import sequence_windows
-    from evmoseg.io import check_output_dir
-    from evmoseg.pipeline import MotionSegmenter
 
-    seg_dir = check_output_dir(out) / check_sequence_name(name or seq.name) / "segmentation"
     windows = sequence_windows(seq, cfg.slicer)  # no events, too short: before any work
-    gt = ground_truth(seq)
-    segmenter = MotionSegmenter.from_checkpoint(
-        checkpoint,
-        gt.K,
-        seq.resolution,
-        cfg.device,
-        cfg.tam_memory,
-        cfg.mask_threshold,
-        cfg.pose_refinement,
-    )
-    for folder in ("masks", "probabilities"):
-        (seg_dir / folder).mkdir(parents=True, exist_ok=True)
-    (seg_dir / "done.json").unlink(missing_ok=True)
-    start_or_resume(seg_dir, checkpoint, cfg)
-    save_config(cfg, seg_dir / "config.yaml")
+    seg_dir, gt, segmenter, rows = open_run(seq, checkpoint, out, cfg, name)
     window_oracle(seq, gt, *windows[0], segmenter, cfg, strict=True)  # fail before anything runs
-    rows = read_windows(seg_dir / "windows.csv")
     done = len(rows)
-    write_windows(seg_dir / "windows.csv", rows)  # drop a row cut by an interruption
     if done:
         log.info("%s: resuming after %d of %d windows", seg_dir, done, len(windows))
     if recording is not None:
@@ -82,10 +61,7 @@ def segment_sequence(
 
         if log_saved_segmentation(recording, seq, seg_dir, done) is None:
             recording = None  # this folder's windows are in the recording already
-    # the memory of the first new window comes from the windows just before it
-    for t0, t1 in windows[max(0, done - segmenter.cfg.tam_memory) : done]:
-        oracle = window_oracle(seq, gt, t0, t1, segmenter, cfg)
-        segmenter.step(seq.events(t0, t1), t0, t1, oracle, refine_motion=False)
+    rebuild_memory(seq, gt, windows[:done], segmenter, cfg)
     batch = cfg.pose_refinement.batch_windows
     with open(seg_dir / "windows.csv", "a", newline="") as f:
         writer = csv.writer(f)
@@ -108,11 +84,52 @@ def segment_sequence(
                 recording.window(t1, events, seq.resolution, res.mask, prob, res.flow, res.depth)
             pending.append((k, res))
             if len(pending) >= batch or k == len(windows) - 1:
-                rows.extend(_finish_windows(seg_dir, segmenter, pending, cfg, writer))
+                rows.extend(finish_windows(seg_dir, segmenter, pending, cfg, writer))
                 f.flush()
                 pending = []
     finish(seg_dir, rows, seq.start_us, len(windows))
     return seg_dir
+
+
+def open_run(
+    seq, checkpoint: Path, out: Path, cfg: SegmentConfig, name: str | None
+) -> tuple[Path, GroundTruth, MotionSegmenter, list[tuple[int, int, np.ndarray]]]:
+    """Prepare OUT/<name>/segmentation for a run: (the folder, the sequence's ground truth, the
+    segmenter, the windows.csv rows kept from an earlier run of the same checkpoint and
+    config)."""
+    from evmoseg.config import save_config
+    from evmoseg.data.ground_truth import ground_truth
+    from evmoseg.data.sequence import check_sequence_name
+    from evmoseg.io import check_output_dir
+    from evmoseg.pipeline import MotionSegmenter
+
+    seg_dir = check_output_dir(out) / check_sequence_name(name or seq.name) / "segmentation"
+    gt = ground_truth(seq)
+    segmenter = MotionSegmenter.from_checkpoint(
+        checkpoint,
+        gt.K,
+        seq.resolution,
+        cfg.device,
+        cfg.tam_memory,
+        cfg.mask_threshold,
+        cfg.pose_refinement,
+    )
+    for folder in ("masks", "probabilities"):
+        (seg_dir / folder).mkdir(parents=True, exist_ok=True)
+    (seg_dir / "done.json").unlink(missing_ok=True)
+    start_or_resume(seg_dir, checkpoint, cfg)
+    save_config(cfg, seg_dir / "config.yaml")
+    rows = read_windows(seg_dir / "windows.csv")
+    write_windows(seg_dir / "windows.csv", rows)  # drop a row cut by an interruption
+    return seg_dir, gt, segmenter, rows
+
+
+def rebuild_memory(seq, gt, done: list[tuple[int, int]], segmenter, cfg: SegmentConfig) -> None:
+    """Step the segmenter through the last windows of `done` (already segmented), so the first
+    new window finds the temporal memory it would have had."""
+    for t0, t1 in done[max(0, len(done) - segmenter.cfg.tam_memory) :]:
+        oracle = window_oracle(seq, gt, t0, t1, segmenter, cfg)
+        segmenter.step(seq.events(t0, t1), t0, t1, oracle, refine_motion=False)
 
 
 def write_masks(seg_dir: Path, k: int, res: WindowResult) -> np.ndarray:
@@ -130,7 +147,7 @@ def write_masks(seg_dir: Path, k: int, res: WindowResult) -> np.ndarray:
     return prob
 
 
-def _finish_windows(
+def finish_windows(
     seg_dir: Path,
     segmenter: MotionSegmenter,
     pending: list[tuple[int, WindowResult]],

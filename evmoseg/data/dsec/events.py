@@ -32,41 +32,69 @@ class EventSlicer:
     """Half-open time-window access to one DSEC `events.h5`, reading only the needed index range.
 
     The h5 file is opened lazily on first access and reopened after a fork, so one slicer can be
-    handed to DataLoader worker processes. Metadata is read once at construction.
+    handed to DataLoader worker processes. Metadata is read at construction and, for a `live`
+    file (one that a recorder is still writing in HDF5's single-writer / multiple-reader mode,
+    as `EventsH5Writer(live=True)`), again by `refresh()`: the recording then ends where its
+    ms_to_idx ends so far.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, live: bool = False):
         self.path = Path(path)
+        self.live = live
         self._file: h5py.File | None = None
         self._pid: int | None = None
         if not self.path.is_file():
             raise DataError(self.path, "events file not found")
         try:
-            with h5py.File(self.path, "r") as f:
-                missing = [name for name in _DATASETS if name not in f]
-                if missing:
-                    raise DataError(self.path, f"missing dataset(s) {', '.join(missing)}")
-                sizes = {f[name].shape[0] for name in _DATASETS[:4]}
-                if len(sizes) != 1:
-                    raise DataError(self.path, "events/x, y, t, p have different lengths")
-                self._num_events = sizes.pop()
-                if "t_offset" in f:
-                    self.t_offset_us = int(np.asarray(f["t_offset"]).item())
-                else:
-                    log.warning("%s: no /t_offset dataset, assuming 0", self.path)
-                    self.t_offset_us = 0
-                self._ms_to_idx = np.asarray(f["ms_to_idx"], dtype=np.int64)
-                t = f["events/t"]
-                self._t_first = int(t[0]) if self._num_events else 0
-                self._t_last = int(t[-1]) if self._num_events else 0
+            f = self._h5() if live else h5py.File(self.path, "r")
+            missing = [name for name in _DATASETS if name not in f]
+            if missing:
+                raise DataError(self.path, f"missing dataset(s) {', '.join(missing)}")
+            if "t_offset" in f:
+                self.t_offset_us = int(np.asarray(f["t_offset"]).item())
+            else:
+                log.warning("%s: no /t_offset dataset, assuming 0", self.path)
+                self.t_offset_us = 0
+            self._read_index(f)
+            if not live:
+                f.close()
         except DataError:
             raise
         except (OSError, KeyError, ValueError) as e:
             raise DataError(self.path, f"cannot read as HDF5 events file ({e})") from e
-        if self._ms_to_idx.ndim != 1 or self._ms_to_idx.size == 0:
+        if self._ms_to_idx.ndim != 1 or (self._ms_to_idx.size == 0 and not live):
             raise DataError(self.path, "ms_to_idx must be a non-empty 1-D array")
-        if np.any(np.diff(self._ms_to_idx) < 0) or self._ms_to_idx[-1] > self._num_events:
+
+    def _read_index(self, f: h5py.File) -> None:
+        """Read the sizes, ms_to_idx and the first and last event time from the open file f."""
+        sizes = {f[name].shape[0] for name in _DATASETS[:4]}
+        if len(sizes) != 1 and not self.live:  # a live file grows one dataset at a time
+            raise DataError(self.path, "events/x, y, t, p have different lengths")
+        self._num_events = min(sizes)
+        self._ms_to_idx = np.asarray(f["ms_to_idx"], dtype=np.int64)
+        if self.live and self._ms_to_idx.size:  # only what the index covers is complete
+            self._num_events = min(self._num_events, int(self._ms_to_idx[-1]))
+        t = f["events/t"]
+        self._t_first = int(t[0]) if self._num_events else 0
+        self._t_last = int(t[self._num_events - 1]) if self._num_events else 0
+        if np.any(np.diff(self._ms_to_idx) < 0) or (
+            self._ms_to_idx.size and self._ms_to_idx[-1] > min(sizes)
+        ):
             raise DataError(self.path, "ms_to_idx is not a non-decreasing index into events")
+
+    def refresh(self) -> bool:
+        """Live: read how far the recording has grown; True if its ms_to_idx did."""
+        if not self.live:
+            return False
+        f = self._h5()
+        before = self._ms_to_idx.size
+        try:
+            for name in _DATASETS:
+                f[name].refresh()
+            self._read_index(f)
+        except (OSError, KeyError, ValueError) as e:
+            raise DataError(self.path, f"cannot follow the live events file ({e})") from e
+        return self._ms_to_idx.size > before
 
     @property
     def num_events(self) -> int:
@@ -93,7 +121,8 @@ class EventSlicer:
     def _h5(self) -> h5py.File:
         if self._file is None or self._pid != os.getpid():
             # A handle inherited through fork is not safe to use: open a fresh one per process.
-            self._file = h5py.File(self.path, "r")
+            live = {"libver": "latest", "swmr": True} if self.live else {}
+            self._file = h5py.File(self.path, "r", **live)
             self._pid = os.getpid()
         return self._file
 

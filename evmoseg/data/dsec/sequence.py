@@ -43,10 +43,10 @@ class DsecSequence:
 
     seq_dir: `<root>/<split>/<seq>`. config (None: the defaults): `rectify` serves camRect0
     coordinates (float32) instead of the raw sensor grid (uint16); `masks` says where the
-    moving-object masks are.
+    moving-object masks are. live: its events.h5 is still being recorded (`EventSlicer`).
     """
 
-    def __init__(self, seq_dir: str | Path, config: DataConfig | None = None):
+    def __init__(self, seq_dir: str | Path, config: DataConfig | None = None, live: bool = False):
         config = config or DataConfig()
         self.path = Path(seq_dir)
         self.name = self.path.name
@@ -54,7 +54,7 @@ class DsecSequence:
         self.data_root = self.path.parent.parent
         self.rectify = config.rectify
         self.mask_config = config.masks
-        self.slicer = EventSlicer(self.path / EVENTS_FILE)
+        self.slicer = EventSlicer(self.path / EVENTS_FILE, live)
 
     @cached_property
     def calibration(self) -> Calibration:

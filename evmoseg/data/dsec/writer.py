@@ -28,15 +28,24 @@ class EventsH5Writer:
     as it goes, so a long recording never has to be held in memory.
 
     The file is written under a temporary name and renamed onto `path` only by a successful
-    `close(end_us)`; leaving the context with an exception removes it.
+    `close(end_us)`; leaving the context with an exception removes it. With `live`, it is
+    written at `path` itself for readers that follow it as it grows (`EventSlicer(path,
+    live=True)`, HDF5 single-writer / multiple-reader mode): ms_to_idx and t_offset exist from
+    the start and every `append` publishes the milliseconds it completes. A live file that
+    was never closed ends where its ms_to_idx ends, as any DSEC file.
     """
 
-    def __init__(self, path: str | Path, t_offset_us: int):
+    def __init__(self, path: str | Path, t_offset_us: int, live: bool = False):
         self.path = Path(path)
         self.t_offset_us = int(t_offset_us)
-        self._atomic = atomic_path(self.path)
-        self._tmp = self._atomic.__enter__()
-        self._file = h5py.File(self._tmp, "w", track_order=False)
+        self.live = live
+        if live:
+            self._tmp = self.path
+            self._file = h5py.File(self.path, "w", libver="latest", track_order=False)
+        else:
+            self._atomic = atomic_path(self.path)
+            self._tmp = self._atomic.__enter__()
+            self._file = h5py.File(self._tmp, "w", track_order=False)
         compression = hdf5plugin.Blosc(cname="zstd", clevel=1, shuffle=hdf5plugin.Blosc.SHUFFLE)
         g = self._file.create_group("events")
         self._dsets = {
@@ -60,33 +69,71 @@ class EventsH5Writer:
         self._next_ms = 0  # first millisecond whose index is not known yet
         self._count = 0
         self._last_t = -1
+        if live:
+            self._live_index = self._file.create_dataset(
+                "ms_to_idx", shape=(0,), maxshape=(None,), dtype=np.uint64, chunks=(4096,)
+            )
+            self._file.create_dataset("t_offset", data=np.int64(self.t_offset_us))
+            self._file.swmr_mode = True
 
     @property
     def num_events(self) -> int:
         return self._count
 
-    def append(self, x: np.ndarray, y: np.ndarray, t_us: np.ndarray, p: np.ndarray) -> None:
-        """Add events (t_us absolute, non-decreasing and not before earlier chunks)."""
+    def append(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        t_us: np.ndarray,
+        p: np.ndarray,
+        complete_to_us: int | None = None,
+    ) -> None:
+        """Add events (t_us absolute, non-decreasing and not before earlier chunks).
+        complete_to_us: no later event will come before it (a driver knows its clock), so the
+        milliseconds up to it are final even where no event follows them yet."""
         t_rel = np.asarray(t_us, np.int64) - self.t_offset_us
-        if t_rel.size == 0:
-            return
-        if t_rel[0] < max(self._last_t, 0) or np.any(np.diff(t_rel) < 0):
+        if t_rel.size and (t_rel[0] < max(self._last_t, 0) or np.any(np.diff(t_rel) < 0)):
             raise DataError(self.path, "events must be appended in time order after t_offset")
-        if t_rel[-1] >= 2**32:
+        if t_rel.size and t_rel[-1] >= 2**32:
             raise DataError(self.path, "recording longer than the uint32 microsecond range")
-        # every millisecond boundary up to this chunk's last event is now final
-        last_ms = int(t_rel[-1]) // 1000
+        # every millisecond boundary up to this chunk's last event (or the time it is
+        # complete to) is now final
+        last_ms = int(t_rel[-1]) // 1000 if t_rel.size else -1
+        if complete_to_us is not None:
+            complete_rel = int(complete_to_us) - self.t_offset_us
+            if t_rel.size and complete_rel <= t_rel[-1]:
+                raise DataError(self.path, "complete_to_us must lie after the chunk's events")
+            last_ms = max(last_ms, complete_rel // 1000)
+        if t_rel.size == 0 and last_ms < self._next_ms:
+            return
         if last_ms >= self._next_ms:
             ms = np.arange(self._next_ms, last_ms + 1, dtype=np.int64)
             self._ms_to_idx.append(self._count + np.searchsorted(t_rel, ms * 1000, side="left"))
             self._next_ms = last_ms + 1
         n0, n1 = self._count, self._count + t_rel.size
-        for name, arr in (("x", x), ("y", y), ("t", t_rel), ("p", np.asarray(p) > 0)):
-            ds = self._dsets[name]
-            ds.resize((n1,))
-            ds[n0:n1] = np.asarray(arr).astype(ds.dtype)
+        if t_rel.size:
+            for name, arr in (("x", x), ("y", y), ("t", t_rel), ("p", np.asarray(p) > 0)):
+                ds = self._dsets[name]
+                ds.resize((n1,))
+                ds[n0:n1] = np.asarray(arr).astype(ds.dtype)
+            self._last_t = int(t_rel[-1])
         self._count = n1
-        self._last_t = int(t_rel[-1])
+        if self.live:
+            self._publish()
+
+    def _publish(self) -> None:
+        """Live: flush the events, then extend the file's ms_to_idx by the milliseconds known
+        since the last call (so a reader never sees an index to events not yet written)."""
+        for ds in self._dsets.values():
+            ds.flush()
+        if not self._ms_to_idx:
+            return
+        new = np.concatenate(self._ms_to_idx)
+        self._ms_to_idx = []  # published: the file holds them
+        n0 = self._live_index.shape[0]
+        self._live_index.resize((n0 + len(new),))
+        self._live_index[n0:] = new.astype(np.uint64)
+        self._live_index.flush()
 
     def close(self, end_us: int) -> None:
         """Finish the file: ms_to_idx covers every millisecond up to `end_us`, then rename."""
@@ -96,6 +143,10 @@ class EventsH5Writer:
         num_ms = -(-end_rel // 1000) + 1
         if num_ms > self._next_ms:
             self._ms_to_idx.append(np.full(num_ms - self._next_ms, self._count, np.int64))
+        if self.live:
+            self._publish()
+            self._file.close()
+            return
         ms_to_idx = np.concatenate(self._ms_to_idx) if self._ms_to_idx else np.zeros(0, np.int64)
         self._file.create_dataset(
             "ms_to_idx", data=ms_to_idx[:num_ms].astype(np.uint64), track_times=False
@@ -105,8 +156,10 @@ class EventsH5Writer:
         self._atomic.__exit__(None, None, None)
 
     def abort(self) -> None:
-        """Drop the partial file."""
+        """Drop the partial file (live: close it as far as it got)."""
         self._file.close()
+        if self.live:
+            return
         try:
             raise RuntimeError("aborted")
         except RuntimeError as e:

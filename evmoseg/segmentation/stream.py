@@ -1,0 +1,84 @@
+"""Segment a recording while it is being written: each window as soon as its events are in.
+
+The sequence is a DSEC-layout folder whose events.h5 a recorder is still writing in HDF5's
+single-writer / multiple-reader mode (`EventsH5Writer(live=True)`; `python -m evmoseg.data
+replay` plays a finished recording that way). Every poll reads how far the file's ms_to_idx
+has grown; each window that ends inside it is segmented at once and its masks, probabilities,
+motion and windows.csv row are written before the next one starts (the pose refinement runs
+per window). The results folder is the one `segment_sequence` writes, resumable the same way,
+and counts as complete (done.json) once the recording has not grown for `stream.idle_s`.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import time
+from pathlib import Path
+
+from evmoseg.errors import ConfigError, DataError
+from evmoseg.segmentation.config import SegmentConfig
+from evmoseg.segmentation.results import finish
+from evmoseg.segmentation.run import finish_windows, open_run, rebuild_memory, write_masks
+
+log = logging.getLogger(__name__)
+
+
+def open_live(data_root: Path, name: str, cfg: SegmentConfig):
+    """The live DSEC sequence `name` under data_root, waiting up to stream.idle_s for its
+    recorder to create it (calibration first, then the events file)."""
+    from evmoseg.data import open_sequence
+
+    deadline = time.monotonic() + cfg.stream.idle_s
+    while True:
+        try:
+            return open_sequence(data_root, name, live=True)
+        except DataError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(cfg.stream.poll_ms / 1000)
+
+
+def segment_stream(
+    seq, checkpoint: Path, out: Path, cfg: SegmentConfig, name: str | None = None
+) -> Path:
+    """Follow `seq` (a DsecSequence opened with live=True) until it stops growing, segmenting
+    every full window as it arrives; returns OUT/<name>/segmentation."""
+    if cfg.oracle_motion or cfg.oracle_flow:
+        raise ConfigError("--stream: oracle_motion and oracle_flow need a finished recording")
+    seg_dir, gt, segmenter, rows = open_run(seq, checkpoint, out, cfg, name)
+    length = cfg.slicer.window_ms * 1000
+    stride = (cfg.slicer.stride_ms or cfg.slicer.window_ms) * 1000
+
+    def window(k: int) -> tuple[int, int]:
+        t0 = seq.start_us + k * stride
+        return t0, t0 + length
+
+    slicer = seq.slicer
+    slicer.refresh()
+    k = len(rows)
+    rebuild_memory(seq, gt, [window(j) for j in range(k)], segmenter, cfg)
+    if k:
+        log.info("%s: resuming after %d windows", seg_dir, k)
+    last_growth = time.monotonic()
+    with open(seg_dir / "windows.csv", "a", newline="") as f:
+        writer = csv.writer(f)
+        while True:
+            while window(k)[1] <= slicer.end_us:
+                t0, t1 = window(k)
+                res = segmenter.step(seq.events(t0, t1), t0, t1, None, refine_motion=False)
+                write_masks(seg_dir, k, res)
+                rows.extend(finish_windows(seg_dir, segmenter, [(k, res)], cfg, writer))
+                f.flush()
+                k += 1
+            if slicer.refresh():
+                last_growth = time.monotonic()
+            elif time.monotonic() - last_growth > cfg.stream.idle_s:
+                break
+            else:
+                time.sleep(cfg.stream.poll_ms / 1000)
+    if not rows:
+        raise DataError(slicer.path, "the recording never held a full window")
+    finish(seg_dir, rows, seq.start_us, k)
+    log.info("%s: recording idle for %g s, %d windows", slicer.path, cfg.stream.idle_s, k)
+    return seg_dir

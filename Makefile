@@ -48,6 +48,8 @@ bench: setup
 	$(PY) benchmarks/ground_segmentation.py
 	$(PY) benchmarks/odometry_backend.py
 	$(PY) benchmarks/training_step.py
+	$(PY) benchmarks/training_loader.py
+	$(PY) benchmarks/stream_latency.py
 	$(PY) benchmarks/cli_startup.py
 	$(PY) benchmarks/viewing_cost.py
 

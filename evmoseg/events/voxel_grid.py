@@ -29,33 +29,13 @@ def voxel_grid(
     """(B, H, W) float32 voxel grid of the window's events."""
     _check_window(t_start_us, t_end_us, num_bins)
     grid = np.zeros(num_bins * height * width, np.float64)
-    n = events["t"].size
-    if n:
+    if events["t"].size:
         t, span = window_offsets(events["t"], t_start_us, t_end_us)
         tn = (num_bins - 1) * t / span
-        x = events["x"].astype(np.float64)
-        y = events["y"].astype(np.float64)
-        p = events["p"].astype(np.float64)
-        t0, x0, y0 = np.floor(tn), np.floor(x), np.floor(y)
-        for dt in (0, 1):
-            tb = t0 + dt
-            wt = np.maximum(0.0, 1.0 - np.abs(tn - tb))
-            for dx in (0, 1):
-                xb = x0 + dx
-                wx = np.maximum(0.0, 1.0 - np.abs(x - xb))
-                for dy in (0, 1):
-                    yb = y0 + dy
-                    w = p * wt * wx * np.maximum(0.0, 1.0 - np.abs(y - yb))
-                    ok = (
-                        (w != 0)
-                        & (tb < num_bins)
-                        & (xb >= 0)
-                        & (xb < width)
-                        & (yb >= 0)
-                        & (yb < height)
-                    )
-                    idx = (tb[ok] * height + yb[ok]) * width + xb[ok]
-                    grid += np.bincount(idx.astype(np.int64), w[ok], minlength=grid.size)
+        if np.issubdtype(events["x"].dtype, np.floating):
+            grid += _bilinear_votes(events, tn, num_bins, height, width)
+        else:
+            grid += _integer_votes(events, tn, num_bins, height, width)
     grid = grid.reshape(num_bins, height, width)
     if normalize:
         nonzero = grid != 0
@@ -63,6 +43,47 @@ def voxel_grid(
             mean, std = grid[nonzero].mean(), grid[nonzero].std()
             grid[nonzero] = (grid[nonzero] - mean) / (std if std > 0 else 1.0)
     return grid.astype(np.float32)
+
+
+def _bilinear_votes(events: Events, tn: np.ndarray, num_bins: int, height: int, width: int):
+    """(B H W,) float64 votes of events at float (rectified) coordinates: bilinear in time
+    and space; votes outside the image are dropped."""
+    grid = np.zeros(num_bins * height * width, np.float64)
+    x = events["x"].astype(np.float64)
+    y = events["y"].astype(np.float64)
+    p = events["p"].astype(np.float64)
+    t0, x0, y0 = np.floor(tn), np.floor(x), np.floor(y)
+    for dt in (0, 1):
+        tb = t0 + dt
+        wt = np.maximum(0.0, 1.0 - np.abs(tn - tb))
+        for dx in (0, 1):
+            xb = x0 + dx
+            wx = np.maximum(0.0, 1.0 - np.abs(x - xb))
+            for dy in (0, 1):
+                yb = y0 + dy
+                w = p * wt * wx * np.maximum(0.0, 1.0 - np.abs(y - yb))
+                ok = (w != 0) & (tb < num_bins) & (xb >= 0) & (xb < width)
+                ok &= (yb >= 0) & (yb < height)
+                idx = (tb[ok] * height + yb[ok]) * width + xb[ok]
+                grid += np.bincount(idx.astype(np.int64), w[ok], minlength=grid.size)
+    return grid
+
+
+def _integer_votes(events: Events, tn: np.ndarray, num_bins: int, height: int, width: int):
+    """(B H W,) float64 votes of events on integer (raw sensor) pixels: each into its own
+    pixel of the two bins around tn, in one bincount; pixels outside the image are dropped."""
+    x, y = events["x"].astype(np.int64), events["y"].astype(np.int64)
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    pixel = (y * width + x)[inside]
+    tn = tn[inside]
+    t0 = np.minimum(tn.astype(np.int64), num_bins - 1)  # tn >= 0: the floor
+    frac = tn - t0
+    p = events["p"][inside].astype(np.float64)
+    upper = t0 + 1 < num_bins
+    size = height * width
+    idx = np.concatenate([t0 * size + pixel, (t0[upper] + 1) * size + pixel[upper]])
+    w = np.concatenate([p * (1.0 - frac), (p * frac)[upper]])
+    return np.bincount(idx, w, minlength=num_bins * size)
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,11 @@ from evmoseg.pose_refinement import PoseRefinementConfig
 
 
 class StreamConfig(Config):
-    """`segment --stream`: how often the live events.h5 is polled, and how long it may stay
-    unchanged before the recording counts as ended."""
+    """`segment --stream`: how long to wait for the recording to appear, how often the live
+    events.h5 is polled, and how long it may stay unchanged before the recording counts as
+    ended."""
 
+    wait_s: float = Field(60.0, gt=0)
     poll_ms: int = Field(10, gt=0)
     idle_s: float = Field(5.0, gt=0)
 

@@ -25,11 +25,11 @@ log = logging.getLogger(__name__)
 
 
 def open_live(data_root: Path, name: str, cfg: SegmentConfig):
-    """The live DSEC sequence `name` under data_root, waiting up to stream.idle_s for its
+    """The live DSEC sequence `name` under data_root, waiting up to stream.wait_s for its
     recorder to create it (calibration first, then the events file)."""
     from evmoseg.data import open_sequence
 
-    deadline = time.monotonic() + cfg.stream.idle_s
+    deadline = time.monotonic() + cfg.stream.wait_s
     while True:
         try:
             return open_sequence(data_root, name, live=True)

@@ -52,6 +52,6 @@ def test_replay_refuses_to_overwrite_a_recording(tiny_data, tmp_path):
 
 
 def test_a_recording_that_never_appears_ends_the_wait(tmp_path):
-    cfg = SegmentConfig.model_validate({"stream": {"idle_s": 0.2}})
+    cfg = SegmentConfig.model_validate({"stream": {"wait_s": 0.2}})
     with pytest.raises(DataError):
         open_live(tmp_path, "nothing", cfg)

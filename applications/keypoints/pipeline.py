@@ -152,7 +152,8 @@ class KeypointPipeline:
         from evmoseg.data.ground_truth import ground_truth
 
         K = ground_truth(self.seq).K
-        return RigidFlowWindows.find(seg_dir, K, self.config.masks.tolerance_us)
+        tolerance = self.config.masks.tolerance_us
+        return RigidFlowWindows.find(seg_dir, K, self.seq.resolution, tolerance)
 
     def _run_trackers(self, frames: EventViewFrames, masks: MotionMasks | None) -> _Runs:
         """One pass over the frames: the tracker with masks and, when there are masks, a twin

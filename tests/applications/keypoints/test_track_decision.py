@@ -152,10 +152,21 @@ def test_rigid_flow_of_a_sideways_camera():
     T[0, 3] = 0.2  # the camera at t1 sits 0.2 m left of t0: points appear 0.2 m right at t0
     depth = np.full((80, 100), 5.0, np.float32)
     depth[0, 0] = 0.0  # no depth there
-    motion = RigidMotion(depth, T, K, scale=0.5)
+    motion = RigidMotion(depth, T, K, (100, 80), scale=0.5)
     d = motion.displacement(np.array([[30.0, 20.0], [0.0, 0.0]]))
     np.testing.assert_allclose(d[0], [-100 * 0.2 / 5 * 0.5, 0.0])  # (p - p0) * scale
     assert np.isnan(d[1]).all()
+
+
+def test_rigid_flow_reads_the_depth_where_the_point_falls_on_the_model_grid():
+    K = np.array([[200.0, 0, 100], [0, 200, 80], [0, 0, 1]])  # a 200x160 sensor
+    T = np.eye(4)
+    T[0, 3] = 0.2
+    depth = np.full((40, 50), 10.0, np.float32)  # the model grid: a quarter of the sensor's
+    depth[30:, 40:] = 2.0  # a near object in the lower right
+    motion = RigidMotion(depth, T, K, (200, 160), scale=1.0)
+    d = motion.displacement(np.array([[180.0, 140.0], [60.0, 40.0]]))
+    np.testing.assert_allclose(d[:, 0], [-200 * 0.2 / 2, -200 * 0.2 / 10])
 
 
 # --- outputs ------------------------------------------------------------------------------------

@@ -10,11 +10,14 @@ are rounded to the nearest pixel.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from evmoseg.events.array import Events
+
+if TYPE_CHECKING:
+    import torch
 
 
 def _check_window(t_start_us: int, t_end_us: int, num_bins: int) -> None:
@@ -131,6 +134,8 @@ def event_frame_stack_torch(
     per_polarity: bool = False,
 ) -> torch.Tensor:
     """Torch twin of `event_frame_stack` (same bins and rounding) on the tensors' device."""
+    import torch  # here: reading events must not import torch
+
     _check_window(t_start_us, t_end_us, num_bins)
     if x.is_floating_point():
         x, y = torch.floor(x + 0.5), torch.floor(y + 0.5)

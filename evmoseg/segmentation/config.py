@@ -2,11 +2,32 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from evmoseg.config import Config
 from evmoseg.data.windows import SlicerConfig
-from evmoseg.pose_refinement import PoseRefinementConfig
+
+
+class PoseRefinementConfig(Config):
+    """Contrast-maximisation refinement of the pose net's window motion (0 iterations: off)."""
+
+    iterations: int = Field(10, ge=0)  # gradient evaluations (steps) per window
+    first_step: float = Field(0.25, gt=0)  # the steps' first size, in the units below
+    max_step: float = Field(2.0, gt=0)  # the largest step (units)
+    max_offset: float = Field(8.0, gt=0)  # how far a parameter may move from the net's (units)
+    # camera axes whose rotation is refined: 0 x right, 1 y down, 2 z forward
+    rotation_axes: list[Literal[0, 1, 2]] = [1]
+    speed: bool = True  # also refine the translation's length (direction kept)
+    rotation_step_rad: float = Field(0.01, gt=0)  # one unit of the rotation parameters
+    log_speed_step: float = Field(0.1, gt=0)  # one unit of the log-length parameter
+    mask_dilation_px: int = Field(2, ge=0)  # moving-mask margin excluded (model pixels)
+    # a refined axis keeps the net's rotation unless the refined one exceeds this (rad/window)
+    rotation_gate_rad: float = Field(0.008, ge=0)
+    # windows refined together by `segment` when it does not stream (memory: about
+    # 1 MB per window at 160x120 with 10 bins)
+    batch_windows: int = Field(16, ge=1)
 
 
 class StreamConfig(Config):

@@ -62,8 +62,6 @@ class EventSlicer:
             raise
         except (OSError, KeyError, ValueError) as e:
             raise DataError(self.path, f"cannot read as HDF5 events file ({e})") from e
-        if self._ms_to_idx.ndim != 1 or (self._ms_to_idx.size == 0 and not live):
-            raise DataError(self.path, "ms_to_idx must be a non-empty 1-D array")
 
     def _read_index(self, f: h5py.File) -> None:
         """Read the sizes, ms_to_idx and the first and last event time from the open file f."""
@@ -72,6 +70,8 @@ class EventSlicer:
             raise DataError(self.path, "events/x, y, t, p have different lengths")
         self._num_events = min(sizes)
         self._ms_to_idx = np.asarray(f["ms_to_idx"], dtype=np.int64)
+        if self._ms_to_idx.ndim != 1 or (self._ms_to_idx.size == 0 and not self.live):
+            raise DataError(self.path, "ms_to_idx must be a non-empty 1-D array")
         if self.live and self._ms_to_idx.size:  # only what the index covers is complete
             self._num_events = min(self._num_events, int(self._ms_to_idx[-1]))
         t = f["events/t"]

@@ -39,7 +39,8 @@ from evmoseg.geometry import (
     scale_intrinsics,
 )
 from evmoseg.models import ModelConfig, build_networks, push_memory
-from evmoseg.pose_refinement import PoseRefinementConfig, refine_pose
+from evmoseg.pose_refinement import refine_pose
+from evmoseg.segmentation.config import PoseRefinementConfig
 
 log = logging.getLogger(__name__)
 

@@ -27,3 +27,18 @@ def test_library_does_not_import_drivers():
         assert not names & {"applications", "evaluation"}, path
     for path, names in imported_packages("applications").items():
         assert "evaluation" not in names, path
+
+
+def test_applications_on_stored_masks_do_not_load_torch():
+    # reading events, masks and frames must not pull in torch (2 s and 600 MB per command)
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys, applications.keypoints.pipeline, applications.ground.pipeline, "
+        "applications.odometry.pipeline, evmoseg.segmentation.config; "
+        "print([m for m in ('torch', 'kornia') if m in sys.modules])"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"

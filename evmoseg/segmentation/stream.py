@@ -15,16 +15,20 @@ import csv
 import logging
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from evmoseg.errors import ConfigError, DataError
 from evmoseg.segmentation.config import SegmentConfig
 from evmoseg.segmentation.results import finish
 from evmoseg.segmentation.run import finish_windows, open_run, rebuild_memory, write_masks
 
+if TYPE_CHECKING:
+    from evmoseg.data.dsec.sequence import DsecSequence
+
 log = logging.getLogger(__name__)
 
 
-def open_live(data_root: Path, name: str, cfg: SegmentConfig):
+def open_live(data_root: Path, name: str, cfg: SegmentConfig) -> DsecSequence:
     """The live DSEC sequence `name` under data_root, waiting up to stream.wait_s for its
     recorder to create it (calibration first, then the events file)."""
     from evmoseg.data import open_sequence
@@ -40,7 +44,7 @@ def open_live(data_root: Path, name: str, cfg: SegmentConfig):
 
 
 def segment_stream(
-    seq, checkpoint: Path, out: Path, cfg: SegmentConfig, name: str | None = None
+    seq: DsecSequence, checkpoint: Path, out: Path, cfg: SegmentConfig, name: str | None = None
 ) -> Path:
     """Follow `seq` (a DsecSequence opened with live=True) until it stops growing, segmenting
     every full window as it arrives; returns OUT/<name>/segmentation."""

@@ -6,7 +6,8 @@ loses nothing done before it and never leaves a half sequence that looks complet
 jobs, the workers die with the command (even one killed with SIGKILL) and never rename a sequence
 after it; a rerun removes the staging folders a killed run left.
 
-The YAML lists sequences per split, each with a seed and a profile (and optional overrides):
+The YAML lists sequences per split, each with a seed and a profile (and optional overrides,
+duration and resolution):
   resolution: [320, 240]
   duration_s: 10
   splits:
@@ -47,6 +48,7 @@ class SequenceSpec(Config):
     profile: str = "city"
     seed: int = Field(0, ge=0, lt=2**32)
     duration_s: float | None = Field(None, gt=0)  # None: the dataset's duration
+    resolution: tuple[PositiveInt, PositiveInt] | None = None  # None: the dataset's
     overrides: list[str] = []
 
     @field_validator("seq")
@@ -71,6 +73,16 @@ class DatasetConfig(Config):
     def _format_of_world(self) -> DatasetConfig:
         if (self.world == "street") != (self.format == "dsec"):
             raise ValueError(f"world {self.world} cannot be written as {self.format}")
+        worlds = [
+            (s.seed, s.profile, s.resolution or self.resolution, tuple(s.overrides))
+            for seqs in self.splits.values()
+            for s in seqs
+        ]
+        if len(set(worlds)) != len(worlds):
+            raise ValueError(
+                "two sequences share a seed, profile, resolution and overrides (they would be "
+                "identical)"
+            )
         return self
 
     def target(self, out: Path, split: str, spec: SequenceSpec) -> Path:
@@ -97,9 +109,6 @@ class DatasetConfig(Config):
         names = [s.seq for seqs in splits.values() for s in seqs]
         if len(set(names)) != len(names):
             raise ValueError("sequence names must be unique across splits")
-        seeds = [(s.seed, s.profile) for seqs in splits.values() for s in seqs]
-        if len(set(seeds)) != len(seeds):
-            raise ValueError("two sequences share a seed and profile (they would be identical)")
         for split in splits:
             if split not in SPLITS:
                 raise ValueError(f"unknown split {split!r} ({', '.join(SPLITS)})")
@@ -181,6 +190,7 @@ def _generate_one(
 
     final = config.target(out, split, spec)
     duration = spec.duration_s or config.duration_s
+    resolution = spec.resolution or config.resolution
     check = None if parent_pid is None else functools.partial(require_parent, parent_pid)
     sim = config.load_profile(spec)
     entry = config.model_copy(update={"splits": {split: [spec]}})
@@ -190,7 +200,7 @@ def _generate_one(
         staged = staged_file if config.format == "evimo_npz" else staged_directory
         with staged(final, overwrite=True, before_rename=check) as tmp:
             generate_room_sequence(
-                tmp, sim, duration, config.resolution, spec.seed, config.format, progress
+                tmp, sim, duration, resolution, spec.seed, config.format, progress
             )
             if config.format == "evimo2v2":
                 save_config(entry, tmp / "dataset.yaml")
@@ -198,7 +208,7 @@ def _generate_one(
     from evmoseg.sim.generate import generate_sequence
 
     with staged_directory(final, overwrite=True, before_rename=check) as tmp:
-        generate_sequence(tmp, sim, duration, config.resolution, spec.seed, progress=progress)
+        generate_sequence(tmp, sim, duration, resolution, spec.seed, progress=progress)
         # which dataset entry made this sequence, next to the resolved sim config
         save_config(entry, tmp / "dataset.yaml")
 

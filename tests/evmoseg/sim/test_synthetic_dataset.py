@@ -151,3 +151,29 @@ def test_the_dataset_command_clears_a_killed_runs_staging_folders(tmp_path):
     (stale / "events").mkdir(parents=True)
     assert generate_dataset(tmp_path, config, progress=False) == []  # complete: skipped
     assert not stale.exists() and (tmp_path / "train" / "a").is_dir()
+
+
+def test_a_sequence_may_have_its_own_resolution(tmp_path):
+    from evmoseg.data import open_sequence
+    from evmoseg.sim.synthetic_dataset import DatasetConfig, generate_dataset
+
+    config = DatasetConfig.model_validate(
+        {
+            "resolution": [64, 48],
+            "duration_s": 0.25,
+            "splits": {
+                "test": [
+                    {"seq": "coarse", "profile": "city", "seed": 5},
+                    {"seq": "fine", "profile": "city", "seed": 5, "resolution": [96, 72]},
+                ]
+            },
+        }
+    )
+    generate_dataset(tmp_path, config, progress=False)
+    assert open_sequence(tmp_path, "coarse").resolution == (64, 48)
+    assert open_sequence(tmp_path, "fine").resolution == (96, 72)
+    same = {"seq": "again", "profile": "city", "seed": 5, "resolution": [64, 48]}
+    with pytest.raises(ValueError, match="identical"):
+        DatasetConfig.model_validate(
+            {"resolution": [64, 48], "splits": {"test": [same, {**same, "seq": "twice"}]}}
+        )

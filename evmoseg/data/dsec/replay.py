@@ -53,5 +53,4 @@ def replay_recording(
     except BaseException:
         writer.abort()
         raise
-    published.append((source.end_us, time.time()))
     return published

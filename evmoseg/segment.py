@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = load_command_config(SegmentConfig, args)
     if args.stream:
+        import evmoseg.pipeline  # noqa: F401  (torch and the networks load before the recording)
         from evmoseg.segmentation.stream import open_live, segment_stream
 
         if args.rerun or args.rerun_spawn:

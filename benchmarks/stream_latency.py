@@ -23,22 +23,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_sequence import sequence_or_generated
 
 from evmoseg.data.dsec.replay import replay_recording
 from evmoseg.segmentation.results import read_windows
-
-
-def source(args: argparse.Namespace, tmp: Path) -> Path:
-    if args.seq:
-        from evmoseg.data import open_sequence
-
-        return open_sequence(Path(args.data_root), args.seq).path
-    from evmoseg.sim.config import load_profile
-    from evmoseg.sim.generate import generate_sequence
-
-    path = tmp / "synth_stream_bench"
-    generate_sequence(path, load_profile("city"), 3.0, (320, 240), 300, False)
-    return path
 
 
 def run(src: Path, tmp: Path, speed: float, warmup_s: float, extra: list[str]) -> dict[str, float]:
@@ -76,7 +64,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=10.0, help="seconds (default 10)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        src = source(args, Path(tmp))
+        src = sequence_or_generated(args.data_root, args.seq, Path(tmp), 3.0, (320, 240))
         print(f"{src.name}: segment --stream on a replay, latency window end -> mask on disk")
         for speed in args.speed or [1.0, 0.25]:
             for label, extra in (

@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_sequence import sequence_or_generated
+
 from evmoseg.config import load_config
 from evmoseg.data.windows_dataset import WindowDataset
 from evmoseg.paths import CONFIG_DIR
@@ -24,19 +26,6 @@ from evmoseg.train.stages import stage_ground_truth
 
 STAGES = ("motion_compensation", "optical_flow", "segmentation")
 SAMPLES = 30
-
-
-def sequence(args: argparse.Namespace, tmp: Path) -> Path:
-    if args.seq:
-        from evmoseg.data import open_sequence
-
-        return open_sequence(Path(args.data_root), args.seq).path
-    from evmoseg.sim.config import load_profile
-    from evmoseg.sim.generate import generate_sequence
-
-    path = tmp / "synth_loader_bench"
-    generate_sequence(path, load_profile("city"), 1.2, (640, 480), 300, False)
-    return path
 
 
 def windows_per_s(ds: WindowDataset) -> float:
@@ -58,7 +47,7 @@ def main() -> None:
     parser.add_argument("--seq", help="a 640x480 sequence of the data root (default: generated)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        path = sequence(args, Path(tmp))
+        path = sequence_or_generated(args.data_root, args.seq, Path(tmp), 1.2, (640, 480))
         print(f"{path.name}: one loader worker, paper recipe windows (640x480, crop 512x384)")
         for stage in STAGES:
             cfg = load_config(TrainConfig, CONFIG_DIR / "train" / "paper" / f"{stage}.yaml")

@@ -157,7 +157,6 @@ def open_sequence(
     """Open sequence `name` under `data_root`, finding its split (one of SPLITS) and format.
     live: a DSEC-layout sequence whose events.h5 is still being recorded (`DsecSequence`)."""
     from evmoseg.data.config import DataConfig
-    from evmoseg.data.dsec.sequence import DsecSequence
 
     config = config or DataConfig()
     data_root = Path(data_root)
@@ -167,6 +166,8 @@ def open_sequence(
     for path in found:
         fmt = detect_format(path)
         if fmt is not None and live:
+            from evmoseg.data.dsec.sequence import DsecSequence
+
             if fmt.name != "dsec":
                 raise DataError(path, "a live recording must be in the DSEC layout")
             return DsecSequence(path, config, live=True)

@@ -46,22 +46,27 @@ class EventSlicer:
         if not self.path.is_file():
             raise DataError(self.path, "events file not found")
         try:
-            f = self._h5() if live else h5py.File(self.path, "r")
-            missing = [name for name in _DATASETS if name not in f]
-            if missing:
-                raise DataError(self.path, f"missing dataset(s) {', '.join(missing)}")
-            if "t_offset" in f:
-                self.t_offset_us = int(np.asarray(f["t_offset"]).item())
+            if live:  # the handle stays open: refresh() reads through it
+                self._read_header(self._h5())
             else:
-                log.warning("%s: no /t_offset dataset, assuming 0", self.path)
-                self.t_offset_us = 0
-            self._read_index(f)
-            if not live:
-                f.close()
+                with h5py.File(self.path, "r") as f:
+                    self._read_header(f)
         except DataError:
             raise
         except (OSError, KeyError, ValueError) as e:
             raise DataError(self.path, f"cannot read as HDF5 events file ({e})") from e
+
+    def _read_header(self, f: h5py.File) -> None:
+        """Check the datasets, read t_offset and the index from the open file f."""
+        missing = [name for name in _DATASETS if name not in f]
+        if missing:
+            raise DataError(self.path, f"missing dataset(s) {', '.join(missing)}")
+        if "t_offset" in f:
+            self.t_offset_us = int(np.asarray(f["t_offset"]).item())
+        else:
+            log.warning("%s: no /t_offset dataset, assuming 0", self.path)
+            self.t_offset_us = 0
+        self._read_index(f)
 
     def _read_index(self, f: h5py.File) -> None:
         """Read the sizes, ms_to_idx and the first and last event time from the open file f."""

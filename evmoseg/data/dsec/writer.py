@@ -40,7 +40,6 @@ class EventsH5Writer:
         self.t_offset_us = int(t_offset_us)
         self.live = live
         if live:
-            self._tmp = self.path
             self._file = h5py.File(self.path, "w", libver="latest", track_order=False)
         else:
             self._atomic = atomic_path(self.path)

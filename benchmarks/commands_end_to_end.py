@@ -2,12 +2,14 @@
 
 On a generated `city` sequence at 320x240 and 640x480 (10 s; `--duration` for less), each
 command runs in its own process: windows/s (100 ms windows), real-time factor and the child's
-peak memory (getrusage). `segment` runs with its default pose refinement and without
-(`pose_refinement.iterations=0`, the baseline); the applications (`keypoints`, `ground`,
-`odometry`) run on the stored masks (`--masks results`) of the first. Then the parts of
-`segment` are timed alone in this process on the same windows (event slicing, the networks,
-the refinement in batches, the PNG writes): their sum against the command's time is the
-command's overhead (start, imports, loading, hashing the checkpoint). `--baseline-repo DIR`
+peak memory (getrusage). `segment` runs with its defaults, without preparing the next window
+ahead (`prepare_ahead=false`) and without the pose refinement (`pose_refinement.iterations=0`);
+the applications (`keypoints`, `ground`, `odometry`) run on the stored masks (`--masks
+results`) of the first. Then the parts of `segment` are timed alone, one after the other, in
+this process on the same windows (event slicing, `prepare`: the stacks and the networks before
+the segmentation net, the segmentation net, the refinement, the PNG writes): the command's
+time against their sum is its overhead (start, imports, loading, hashing the checkpoint) less
+what preparing ahead gains. `--baseline-repo DIR`
 also runs `segment` from another checkout (an older commit) in the same run. Targets (2 cores):
 segment with refinement >= 10 windows/s (1x real time) at 320x240, >= 5 at 640x480; the
 applications on stored masks >= 2x real time.
@@ -78,15 +80,16 @@ def parts_of_segment(root: Path, name: str, out: Path) -> dict[str, float]:
     events = [seq.events(a, b) for a, b in windows]
     times["slicing"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    results = [
-        seg.step(ev, a, b, refine_motion=False) for ev, (a, b) in zip(events, windows, strict=True)
-    ]
-    times["networks"] = time.perf_counter() - t0
-    batch = cfg.pose_refinement.batch_windows
+    prepared = [seg.prepare(ev, a, b) for ev, (a, b) in zip(events, windows, strict=True)]
+    times["prepare"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for i in range(0, len(results), batch):
-        seg.refine_motions([r.evidence for r in results[i : i + batch]])
-    times["refinement"] = time.perf_counter() - t0
+    results = [seg.finish(p, refine_motion=False) for p in prepared]
+    times["segmentation net"] = time.perf_counter() - t0
+    seg.reset()
+    t0 = time.perf_counter()
+    for p in prepared:
+        seg.finish(p)
+    times["refinement"] = time.perf_counter() - t0 - times["segmentation net"]
     folder = out / "parts"
     for sub in ("masks", "probabilities"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
@@ -121,6 +124,10 @@ def main() -> None:
             runs = {}
             segment = ["evmoseg.segment", *data, "--out", str(out / "refined")]
             runs["segment"] = run_command(segment, env)
+            serial = ["evmoseg.segment", *data, "--out", str(out / "serial")]
+            runs["segment, prepare_ahead off"] = run_command(
+                [*serial, "--set", "prepare_ahead=false"], env
+            )
             plain = ["evmoseg.segment", *data, "--out", str(out / "plain")]
             runs["segment, no refinement"] = run_command(
                 [*plain, "--set", "pose_refinement.iterations=0"], env

@@ -132,14 +132,18 @@ def predict_window(
 
 
 @dataclass
-class MotionEvidence:
-    """What the pose refinement reads of one window, at the model resolution: stack (Nb,h,w),
-    depth (1,h,w) m at t1, xi (6,) the pose net's log T_t0_t1, moving (1,h,w) bool."""
+class PreparedWindow:
+    """A window's work that does not depend on the temporal memory (`MotionSegmenter.prepare`):
+    stack (1,Nb,h,w) at the model resolution, inputs what the segmentation net will see (None
+    for the joint EV-IMO baselines, which take the stack), gt_motion whether an oracle gave the
+    motion (then it is not refined)."""
 
+    t0_us: int
+    t1_us: int
+    num_events: int
     stack: Tensor
-    depth: Tensor
-    xi: Tensor
-    moving: Tensor
+    inputs: SegmentationInput | None
+    gt_motion: bool
 
 
 @dataclass
@@ -149,9 +153,7 @@ class WindowResult:
     T_t0_t1 (4,4) predicted camera motion over the window (refined if the segmenter refines),
     depth (h,w) m at model resolution, flow (H,W,2) px at sensor resolution (None without a flow
     net); with `keep_inputs`, stack (Nb,h,w) the event frame stack and seg_input (C,h,w) what the
-    segmentation net saw (S_mc first when the model compensates), both at model resolution.
-    evidence: what `MotionSegmenter.refine_motions` needs when the segmenter refines but this
-    window was stepped with refine_motion=False (T_t0_t1 is then the net's own), else None."""
+    segmentation net saw (S_mc first when the model compensates), both at model resolution."""
 
     t0_us: int
     t1_us: int
@@ -163,7 +165,6 @@ class WindowResult:
     num_events: int
     stack: np.ndarray | None = None
     seg_input: np.ndarray | None = None
-    evidence: MotionEvidence | None = None
 
 
 class MotionSegmenter:
@@ -174,7 +175,9 @@ class MotionSegmenter:
     the mask (a checkpoint stores the one its validation split scored best). With
     `pose_refinement`, the reported window motion is the pose net's refined by contrast
     maximisation on the pixels the mask calls static (`evmoseg.pose_refinement`); the
-    segmentation net's input keeps the net's own pose, which it was trained with.
+    segmentation net's input keeps the net's own pose, which it was trained with. `step` does
+    a window's two halves, `prepare` and `finish`, one after the other; a driver may prepare
+    the next window while it finishes this one (`evmoseg.segmentation.lookahead`).
     """
 
     def __init__(
@@ -193,7 +196,10 @@ class MotionSegmenter:
         self.cfg, self.device = cfg, torch.device(device)
         self.mask_threshold = mask_threshold
         self.pose_refinement = pose_refinement
-        self.nets = {k: v.to(self.device).eval() for k, v in nets.items()}
+        # channels-last: the convolutions' faster layout (1.3x the networks on one CPU core)
+        self.nets = {
+            k: v.to(self.device, memory_format=torch.channels_last).eval() for k, v in nets.items()
+        }
         self.sensor_resolution = tuple(sensor_resolution)
         self.model_resolution = tuple(model_resolution or sensor_resolution)
         (W, H), (w, h) = self.sensor_resolution, self.model_resolution
@@ -252,25 +258,42 @@ class MotionSegmenter:
         s = event_frame_stack(ev, t0_us, t1_us, self.cfg.num_bins, h, w)
         if self.cfg.counts is not None:
             s *= count_factor(self.sx, self.sy, *self.cfg.counts)
-        return torch.from_numpy(s)[None].to(self.device)
+        stack = torch.from_numpy(s)[None].to(self.device)
+        return stack.contiguous(memory_format=torch.channels_last)
 
     @torch.no_grad()
-    def step(
-        self,
-        events: Events,
-        t0_us: int,
-        t1_us: int,
-        oracle: Oracle | None = None,
-        keep_inputs: bool = False,
-        refine_motion: bool = True,
-    ) -> WindowResult:
-        """Process one window (any number of events, including none). refine_motion=False
-        leaves the pose refinement to the caller: T_t0_t1 is the net's, `evidence` holds what
-        `refine_motions` needs (a batch of windows refines faster than one at a time)."""
+    def prepare(
+        self, events: Events, t0_us: int, t1_us: int, oracle: Oracle | None = None
+    ) -> PreparedWindow:
+        """A window's stack and the networks before the segmentation net (depth, pose, flow and
+        the motion compensation): independent of the memory, so the next window can be
+        prepared while this one is finished."""
         stack = self.stack(events, t0_us, t1_us)
-        pred = predict_window(self.nets, self.cfg, stack, self.K, self.memory, oracle)
+        inputs = None
+        if "joint" not in self.nets:
+            inputs = segmentation_input(self.nets, self.cfg, stack, self.K, oracle)
+        gt_motion = oracle is not None and oracle.T_t0_t1 is not None
+        return PreparedWindow(t0_us, t1_us, int(events["t"].size), stack, inputs, gt_motion)
+
+    @torch.no_grad()
+    def finish(
+        self, window: PreparedWindow, keep_inputs: bool = False, refine_motion: bool = True
+    ) -> WindowResult:
+        """The segmentation net on a prepared window with the memory of the windows before it
+        (which it then joins), the refined motion and the outputs at the sensor resolution.
+        refine_motion=False reports the net's own motion (for rebuilding the memory)."""
+        stack, x = window.stack, window.inputs
+        if x is None:
+            pred = predict_window(self.nets, self.cfg, stack, self.K, self.memory)
+        else:
+            seg = self.nets["segmentation"](x.seg_input, self.memory)
+            pred = WindowPrediction(
+                x.depth, x.xi, x.flow, x.seg_input, seg.logits, seg.hidden, x.offsets
+            )
         if not torch.isfinite(pred.logits).all():
-            raise EvmosegError(f"non-finite network output in the window ending at {t1_us} us")
+            raise EvmosegError(
+                f"non-finite network output in the window ending at {window.t1_us} us"
+            )
         self.memory = push_memory(self.memory, pred.hidden, self.cfg.tam_memory)
         W, H = self.sensor_resolution
         prob = torch.sigmoid(
@@ -281,42 +304,38 @@ class MotionSegmenter:
             f = F.interpolate(pred.flow, (H, W), mode="bilinear", align_corners=False)[0]
             f = f / torch.tensor([self.sx, self.sy], device=f.device)[:, None, None]
             flow = f.permute(1, 2, 0).cpu().numpy()
-        evidence = None
-        gt_motion = oracle is not None and oracle.T_t0_t1 is not None
-        refines = self.pose_refinement is not None and self.pose_refinement.iterations > 0
-        if refines and pred.xi is not None and pred.depth is not None and not gt_motion:
-            moving = torch.sigmoid(pred.logits[0]) >= self.mask_threshold
-            evidence = MotionEvidence(stack[0], pred.depth[0], pred.xi[0], moving)
-        T = exp_se3(pred.xi)[0].cpu().numpy().astype(np.float64) if pred.xi is not None else None
-        if evidence is not None and refine_motion:
-            T, evidence = self.refine_motions([evidence])[0], None
+        xi = pred.xi
+        refine = self.pose_refinement if refine_motion and not window.gt_motion else None
+        if refine is not None and xi is not None and pred.depth is not None:
+            moving = torch.sigmoid(pred.logits) >= self.mask_threshold
+            xi = refine_pose(stack, pred.depth, xi, self.K, moving, refine)
+        T = exp_se3(xi.double())[0].cpu().numpy() if xi is not None else None
         depth = pred.depth[0, 0].cpu().numpy() if pred.depth is not None else None
         prob = prob[0, 0].cpu().numpy()
         result = WindowResult(
-            t0_us,
-            t1_us,
+            window.t0_us,
+            window.t1_us,
             prob,
             prob >= self.mask_threshold,
             T,
             depth,
             flow,
-            int(events["t"].size),
-            evidence=evidence,
+            window.num_events,
         )
         if keep_inputs:
             result.stack = stack[0].cpu().numpy()
             result.seg_input = pred.seg_input[0].cpu().numpy()
         return result
 
-    def refine_motions(self, evidence: Sequence[MotionEvidence]) -> np.ndarray:
-        """(N, 4, 4) float64 T_t0_t1 of N windows, the pose net's refined by contrast
-        maximisation (`evmoseg.pose_refinement`), in one batch; each window's result is the one
-        `step` would report for it alone."""
-        if self.pose_refinement is None:
-            raise EvmosegError("this segmenter has no pose refinement")
-        stack = torch.stack([e.stack for e in evidence])
-        depth = torch.stack([e.depth for e in evidence])
-        xi = torch.stack([e.xi for e in evidence])
-        moving = torch.stack([e.moving for e in evidence])
-        xi = refine_pose(stack, depth, xi, self.K, moving, self.pose_refinement)
-        return exp_se3(xi.double()).cpu().numpy()
+    def step(
+        self,
+        events: Events,
+        t0_us: int,
+        t1_us: int,
+        oracle: Oracle | None = None,
+        keep_inputs: bool = False,
+        refine_motion: bool = True,
+    ) -> WindowResult:
+        """Process one window (any number of events, including none): `prepare`, then
+        `finish`."""
+        return self.finish(self.prepare(events, t0_us, t1_us, oracle), keep_inputs, refine_motion)

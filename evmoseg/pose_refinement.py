@@ -28,11 +28,9 @@ optimum (docs/TRAINING.md); the windows of a batch are refined together, each on
 
 from __future__ import annotations
 
-import kornia
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torch.nn.functional import grid_sample
 
 from evmoseg.geometry.camera import Z_EPS, backproject
 from evmoseg.geometry.se3 import bin_fractions, so3_exp
@@ -65,12 +63,24 @@ def _bin_projections(xi: Tensor, K: Tensor, num_bins: int) -> Tensor:
     return K[:, None].to(xi.dtype) @ torch.cat([R, t], dim=-1)
 
 
+def sobel(images: Tensor) -> Tensor:
+    """(N,C,2,H,W) normalised Sobel derivatives (d/du, d/dv) of images (N,C,H,W) with the
+    border replicated: kornia's `spatial_gradient(mode="sobel")`, by separable slicing (a
+    convolution with one input channel is several times slower on the CPU)."""
+    p = F.pad(images, (1, 1, 1, 1), mode="replicate")
+    du = p[..., 2:] - p[..., :-2]  # (N,C,H+2,W)
+    dv = p[..., 2:, :] - p[..., :-2, :]  # (N,C,H,W+2)
+    gu = (du[..., :-2, :] + 2 * du[..., 1:-1, :] + du[..., 2:, :]) * 0.125
+    gv = (dv[..., :-2] + 2 * dv[..., 1:-1] + dv[..., 2:]) * 0.125
+    return torch.stack([gu, gv], dim=2)
+
+
 class ContrastProblem:
     """L_cm of a batch of windows as a function of the refinement parameters, with its gradient.
 
     stack (B,Nb,H,W), depth (B,1,H,W) m at t1, xi (B,6) the net's motion, K (B,3,3), static
     (B,1,H,W) bool pixels that may count. What does not depend on the parameters (the points,
-    the bins' bilinear slopes, the contrast of the uncompensated image) is computed once.
+    the zero-bordered bins, the contrast of the uncompensated image) is computed once.
     """
 
     def __init__(
@@ -88,15 +98,15 @@ class ContrastProblem:
         self.K = K.double().expand(B, 3, 3)
         self.static = static
         points = backproject(depth, K.to(depth.dtype).expand(B, 3, 3)).flatten(2)  # (B,3,HW)
-        self.points = torch.cat([points, torch.ones_like(points[:, :1])], 1)[:, None]
-        bins = stack.reshape(B * Nb, 1, H, W)
-        # forward differences: d bin / du at column floor(u), d bin / dv at row floor(v)
-        du = F.pad(bins[..., 1:], (0, 1)) - bins
-        dv = F.pad(bins[..., 1:, :], (0, 0, 0, 1)) - bins
-        self.images = torch.cat([bins, du, dv], 0)  # (3 B Nb, 1, H, W)
-        S = stack.sum(dim=1, keepdim=True)
-        sobel = kornia.filters.spatial_gradient(S, mode="sobel", order=1, normalized=True)
-        self.energy_in = sobel.square().sum(dim=2)  # (B,1,H,W) ||grad S||^2
+        self.points = torch.cat([points, torch.ones_like(points[:, :1])], 1)  # (B,4,HW)
+        # per pixel of the zero-bordered bins, the coefficients of the bilinear patch to its
+        # right and below: bin(x0 + fu, y0 + fv) = c0 + c1 fu + c2 fv + c3 fu fv
+        b = F.pad(stack, (1, 2, 1, 2))  # (B,Nb,H+3,W+3): the patches of the last row / column
+        b00, b10, b01, b11 = b[..., :-1, :-1], b[..., :-1, 1:], b[..., 1:, :-1], b[..., 1:, 1:]
+        c = torch.stack([b00, b10 - b00, b01 - b00, b11 - b10 - b01 + b00])
+        self.patches = c.reshape(4, B, Nb, -1)  # (4,B,Nb,(H+2)(W+2))
+        energy = sobel(stack.sum(dim=1, keepdim=True)).square().sum(dim=2)
+        self.energy_in = energy[:, 0]  # (B,H,W) ||grad S||^2
 
     def _projections(self, delta: Tensor) -> tuple[Tensor, Tensor]:
         """(B,Nb,3,4) bin projections at delta (B,P) and their derivatives (B,P,Nb,3,4), the
@@ -118,58 +128,51 @@ class ContrastProblem:
         With q_b = M_b (X, 1) the homogeneous pixel of bin b (M_b = K [R_b | t_b]) and
         (u, v) = q_b / z_b, the derivative of S_mc = sum_b bin_b(u, v) in parameter i is
         sum_b (s_u (dq_0 - u dq_2) + s_v (dq_1 - v dq_2)) / z_b with the bilinear slopes s_u,
-        s_v and dq = dM_b/di (X, 1): one matrix product over bins and rows.
+        s_v and dq = dM_b/di (X, 1): one matrix product over bins and rows. The value and both
+        slopes come from the bilinear patch each point falls in (zero outside the image, as the
+        warp's sampling). Points out of view or behind the camera get a clamped patch and no
+        care: no counted pixel's Sobel stencil reaches them.
         """
         B, Nb, H, W = self.shape
         P = delta.shape[1]
         M, dM = self._projections(delta)
         dtype = self.points.dtype
-        q = M.to(dtype) @ self.points  # (B,Nb,3,HW) homogeneous pixels of every bin
+        q = (M.to(dtype).reshape(B, Nb * 3, 4) @ self.points).view(B, Nb, 3, H * W)
         z = q[:, :, 2]
-        in_front = z > Z_EPS
         inv_z = z.clamp(min=Z_EPS).reciprocal()
         u, v = q[:, :, 0] * inv_z, q[:, :, 1] * inv_z  # (B,Nb,HW)
         tol = _INSIDE_TOL_PX
-        valid = in_front & (u >= -tol) & (u <= W - 1 + tol) & (v >= -tol) & (v <= H - 1 + tol)
-        # grid_sample coordinates (align_corners): the bilinear value at (u, v) and its exact
-        # slopes, the differences sampled at (floor u, v) and (u, floor v)
-        grid = torch.empty(3, B, Nb, H * W, 2, dtype=dtype)
-        sx, sy = 2.0 / max(W - 1, 1), 2.0 / max(H - 1, 1)
-        torch.mul(u, sx, out=grid[0, ..., 0])
-        torch.mul(v, sy, out=grid[0, ..., 1])
-        torch.mul(u.floor(), sx, out=grid[1, ..., 0])
-        grid[1, ..., 1] = grid[0, ..., 1]
-        grid[2, ..., 0] = grid[0, ..., 0]
-        torch.mul(v.floor(), sy, out=grid[2, ..., 1])
-        grid -= 1.0
-        sampled = grid_sample(
-            self.images,
-            grid.view(3 * B * Nb, H, W, 2),
-            mode="bilinear",
-            padding_mode="zeros",
-            align_corners=True,
-        ).view(3, B, Nb, H * W)
-        front = in_front.to(dtype)
-        S_mc = (sampled[0] * front).sum(1)  # (B,HW)
+        u_min, u_max = u.aminmax(dim=1)
+        v_min, v_max = v.aminmax(dim=1)
+        valid = (z.amin(dim=1) > Z_EPS) & (u_min >= -tol) & (u_max <= W - 1 + tol)
+        valid &= (v_min >= -tol) & (v_max <= H - 1 + tol)  # (B,HW) in view in every bin
+        x0 = u.floor().clamp_(-1, W - 1)
+        y0 = v.floor().clamp_(-1, H - 1)
+        fu, fv = u - x0, v - y0
+        index = (x0 + 1).addcmul_(y0 + 1, torch.tensor(W + 2.0, dtype=dtype)).long()
+        c0, c1, c2, c3 = (c.gather(2, index) for c in self.patches)  # (B,Nb,HW) each
+        s_u = torch.addcmul(c1, c3, fv)  # the bilinear slopes
+        s_v = torch.addcmul(c2, c3, fu)
+        S_mc = torch.addcmul(c0, c1, fu).addcmul_(fv, s_v).sum(1)  # (B,HW)
         weights = torch.empty(B, Nb, 3, H * W, dtype=dtype)
         a, c = weights[:, :, 0], weights[:, :, 1]
-        torch.mul(sampled[1], inv_z * front, out=a)
-        torch.mul(sampled[2], inv_z * front, out=c)
+        torch.mul(s_u, inv_z, out=a)
+        torch.mul(s_v, inv_z, out=c)
         torch.mul(a, u, out=weights[:, :, 2])
         weights[:, :, 2].addcmul_(c, v).neg_()
         weights = weights.view(B, Nb * 3, H * W)
         dM_t = dM.to(dtype).permute(0, 1, 4, 2, 3).reshape(B, P * 4, Nb * 3)
-        J = ((dM_t @ weights).view(B, P, 4, H * W) * self.points).sum(2)  # (B,P,HW)
+        J = ((dM_t @ weights).view(B, P, 4, H * W) * self.points[:, None]).sum(2)  # (B,P,HW)
         images = torch.cat([S_mc[:, None], J], 1).view(B, 1 + P, H, W)
-        sobel = kornia.filters.spatial_gradient(images, mode="sobel", order=1, normalized=True)
-        keep = erode_mask(valid.all(1).view(B, 1, H, W) & self.static)[:, 0]  # (B,H,W)
+        grads = sobel(images)  # (B,1+P,2,H,W)
+        keep = erode_mask(valid.view(B, 1, H, W) & self.static)[:, 0]  # (B,H,W)
         count = keep.sum(dim=(1, 2))
         n = count.clamp(min=1).to(dtype)
-        g0 = sobel[:, 0]  # (B,2,H,W)
+        g0 = grads[:, 0]  # (B,2,H,W)
         f_mc = (g0.square().sum(1) * keep).sum(dim=(1, 2)) / n
-        df_mc = 2 * ((g0[:, None] * sobel[:, 1:]).sum(2) * keep[:, None]).sum(dim=(2, 3))
+        df_mc = 2 * ((g0[:, None] * grads[:, 1:]).sum(2) * keep[:, None]).sum(dim=(2, 3))
         df_mc = df_mc / n[:, None]
-        f_in = (self.energy_in[:, 0] * keep).sum(dim=(1, 2)) / n
+        f_in = (self.energy_in * keep).sum(dim=(1, 2)) / n
         ratio = f_in / (f_mc + _CONTRAST_EPS)
         grad = -(ratio / (f_mc + _CONTRAST_EPS))[:, None] * df_mc
         empty = count == 0
@@ -198,7 +201,7 @@ def refine_pose(
     if cfg.iterations == 0 or (not cfg.rotation_axes and not cfg.speed):
         return xi
     with torch.no_grad():
-        stack, depth = stack.detach().float(), depth.detach().float()
+        stack, depth = (t.detach().float().contiguous() for t in (stack, depth))
         static = torch.ones_like(depth, dtype=torch.bool)
         if moving is not None:
             k = 2 * cfg.mask_dilation_px + 1

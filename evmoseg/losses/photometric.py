@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 from torch import Tensor
-from torch.nn.functional import avg_pool2d, max_pool2d, pad
+from torch.nn.functional import avg_pool2d, pad
 
 SSIM_C1 = 0.01**2
 SSIM_C2 = 0.03**2
@@ -66,8 +66,9 @@ def erode_mask(valid: Tensor) -> Tensor:
     the reflection / replicate padding of the 3x3 operators that this protects: SSIM windows and
     Sobel stencils next to an out-of-view region would otherwise read the warp's zero padding.
     """
-    invalid = (~valid).to(torch.float32)
-    return max_pool2d(invalid, kernel_size=3, stride=1, padding=1) == 0
+    p = pad(valid.to(torch.uint8), (1, 1, 1, 1), value=1).bool()  # the border does not erode
+    rows = p[..., :, :-2] & p[..., :, 1:-1] & p[..., :, 2:]
+    return rows[..., :-2, :] & rows[..., 1:-1, :] & rows[..., 2:, :]
 
 
 def image_reconstruction_loss(

@@ -25,9 +25,6 @@ class PoseRefinementConfig(Config):
     mask_dilation_px: int = Field(2, ge=0)  # moving-mask margin excluded (model pixels)
     # a refined axis keeps the net's rotation unless the refined one exceeds this (rad/window)
     rotation_gate_rad: float = Field(0.008, ge=0)
-    # windows refined together by `segment` when it does not stream (memory: about
-    # 1 MB per window at 160x120 with 10 bins)
-    batch_windows: int = Field(16, ge=1)
 
 
 class StreamConfig(Config):
@@ -57,4 +54,7 @@ class SegmentConfig(Config):
     # (pose_refinement.iterations=0: the net's own)
     pose_refinement: PoseRefinementConfig = PoseRefinementConfig()
     device: str = "cpu"
+    # prepare the next window (its events and the networks before the segmentation net) in a
+    # second thread while this one is finished, torch on half the threads in each
+    prepare_ahead: bool = True
     stream: StreamConfig = StreamConfig()

@@ -22,7 +22,8 @@ from evmoseg.segmentation.results import (
 
 if TYPE_CHECKING:
     from evmoseg.data.ground_truth import GroundTruth
-    from evmoseg.pipeline import MotionSegmenter, WindowResult
+    from evmoseg.events.array import Events
+    from evmoseg.pipeline import MotionSegmenter, PreparedWindow, WindowResult
     from evmoseg.viz.recording import Recording
 
 log = logging.getLogger(__name__)
@@ -44,11 +45,12 @@ def segment_sequence(
 
     Finished windows are kept (their poses in windows.csv) when run.json names the same layout,
     checkpoint content and config (evmoseg.segmentation.results), the temporal memory is rebuilt
-    from the windows before the first missing one. The pose refinement runs on batches of
-    cfg.pose_refinement.batch_windows windows; a window's row is written once its motion is."""
+    from the windows before the first missing one. With cfg.prepare_ahead the next window is
+    prepared while this one is finished (`evmoseg.segmentation.lookahead`)."""
     from tqdm import tqdm
 
     from evmoseg.data.windows import sequence_windows
+    from evmoseg.segmentation.lookahead import lookahead
 
     windows = sequence_windows(seq, cfg.slicer)  # no events, too short: before any work
     seg_dir, gt, segmenter, rows = open_run(seq, checkpoint, out, cfg, name)
@@ -62,31 +64,26 @@ def segment_sequence(
         if log_saved_segmentation(recording, seq, seg_dir, done) is None:
             recording = None  # this folder's windows are in the recording already
     rebuild_memory(seq, gt, windows[:done], segmenter, cfg)
-    batch = cfg.pose_refinement.batch_windows
+
+    def prepare(k: int) -> tuple[Events, PreparedWindow]:
+        t0, t1 = windows[k]
+        events = seq.events(t0, t1)
+        oracle = window_oracle(seq, gt, t0, t1, segmenter, cfg)
+        return events, segmenter.prepare(events, t0, t1, oracle)
+
+    prepared = lookahead(prepare, range(done, len(windows)), cfg.prepare_ahead)
+    bar = tqdm(prepared, initial=done, total=len(windows), disable=not progress, desc=seq.name)
     with open(seg_dir / "windows.csv", "a", newline="") as f:
         writer = csv.writer(f)
-        pending: list[tuple[int, WindowResult]] = []  # masks written, motion not yet refined
-        for k, (t0, t1) in enumerate(
-            tqdm(
-                windows[done:],
-                initial=done,
-                total=len(windows),
-                disable=not progress,
-                desc=seq.name,
-            ),
-            start=done,
-        ):
-            oracle = window_oracle(seq, gt, t0, t1, segmenter, cfg)
-            events = seq.events(t0, t1)
-            res = segmenter.step(events, t0, t1, oracle, refine_motion=False)
+        for k, (events, window) in enumerate(bar, start=done):
+            res = segmenter.finish(window)
             prob = write_masks(seg_dir, k, res)
             if recording is not None:
-                recording.window(t1, events, seq.resolution, res.mask, prob, res.flow, res.depth)
-            pending.append((k, res))
-            if len(pending) >= batch or k == len(windows) - 1:
-                rows.extend(finish_windows(seg_dir, segmenter, pending, cfg, writer))
-                f.flush()
-                pending = []
+                recording.window(
+                    res.t1_us, events, seq.resolution, res.mask, prob, res.flow, res.depth
+                )
+            rows.append(write_window(seg_dir, k, res, cfg, writer))
+            f.flush()
     finish(seg_dir, rows, seq.start_us, len(windows))
     return seg_dir
 
@@ -147,28 +144,16 @@ def write_masks(seg_dir: Path, k: int, res: WindowResult) -> np.ndarray:
     return prob
 
 
-def finish_windows(
-    seg_dir: Path,
-    segmenter: MotionSegmenter,
-    pending: list[tuple[int, WindowResult]],
-    cfg: SegmentConfig,
-    writer,
-) -> list[tuple[int, int, np.ndarray]]:
-    """Refine the motions of the pending windows in one batch, write their depth_flow files
-    (on request) and windows.csv rows; returns their (t0_us, t1_us, T_t0_t1)."""
-    refine = [res for _, res in pending if res.evidence is not None]
-    if refine:
-        motions = segmenter.refine_motions([r.evidence for r in refine])
-        for res, T in zip(refine, motions, strict=True):
-            res.T_t0_t1, res.evidence = T, None
-    rows = []
-    for k, res in pending:
-        if cfg.save_depth_flow:
-            with atomic_open(seg_dir / "depth_flow" / f"{k:06d}.npz", "wb") as g:
-                outputs = {"depth": res.depth, "flow": res.flow, "T_t0_t1": res.T_t0_t1}
-                present = {name: v for name, v in outputs.items() if v is not None}
-                np.savez_compressed(g, t1_us=res.t1_us, **present)  # what the model predicts
-        T = res.T_t0_t1 if res.T_t0_t1 is not None else np.eye(4)
-        writer.writerow(window_row(res.t0_us, res.t1_us, T))
-        rows.append((res.t0_us, res.t1_us, T))
-    return rows
+def write_window(
+    seg_dir: Path, k: int, res: WindowResult, cfg: SegmentConfig, writer
+) -> tuple[int, int, np.ndarray]:
+    """Write window k's depth_flow file (on request) and windows.csv row; returns its
+    (t0_us, t1_us, T_t0_t1)."""
+    if cfg.save_depth_flow:
+        with atomic_open(seg_dir / "depth_flow" / f"{k:06d}.npz", "wb") as g:
+            outputs = {"depth": res.depth, "flow": res.flow, "T_t0_t1": res.T_t0_t1}
+            present = {name: v for name, v in outputs.items() if v is not None}
+            np.savez_compressed(g, t1_us=res.t1_us, **present)  # what the model predicts
+    T = res.T_t0_t1 if res.T_t0_t1 is not None else np.eye(4)
+    writer.writerow(window_row(res.t0_us, res.t1_us, T))
+    return res.t0_us, res.t1_us, T

@@ -3,15 +3,17 @@
 The sequence is a DSEC-layout folder whose events.h5 a recorder is still writing in HDF5's
 single-writer / multiple-reader mode (`EventsH5Writer(live=True)`; `python -m evmoseg.data
 replay` plays a finished recording that way). Every poll reads how far the file's ms_to_idx
-has grown; each window that ends inside it is segmented at once and its masks, probabilities,
-motion and windows.csv row are written before the next one starts (the pose refinement runs
-per window). The results folder is the one `segment_sequence` writes, resumable the same way,
-and counts as complete (done.json) once the recording has not grown for `stream.idle_s`.
+has grown; each window that ends inside it is segmented at once, and its masks,
+probabilities, motion and windows.csv row are written as soon as it is finished, while the
+next one is awaited and prepared (`evmoseg.segmentation.lookahead`). The results folder is the
+one `segment_sequence` writes, resumable the same way, and counts as complete (done.json) once
+the recording has not grown for `stream.idle_s`.
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
 import logging
 import time
 from pathlib import Path
@@ -19,11 +21,13 @@ from typing import TYPE_CHECKING
 
 from evmoseg.errors import ConfigError, DataError
 from evmoseg.segmentation.config import SegmentConfig
+from evmoseg.segmentation.lookahead import lookahead
 from evmoseg.segmentation.results import finish
-from evmoseg.segmentation.run import finish_windows, open_run, rebuild_memory, write_masks
+from evmoseg.segmentation.run import open_run, rebuild_memory, write_masks, write_window
 
 if TYPE_CHECKING:
     from evmoseg.data.dsec.sequence import DsecSequence
+    from evmoseg.pipeline import PreparedWindow
 
 log = logging.getLogger(__name__)
 
@@ -60,27 +64,36 @@ def segment_stream(
 
     slicer = seq.slicer
     slicer.refresh()
-    k = len(rows)
-    rebuild_memory(seq, gt, [window(j) for j in range(k)], segmenter, cfg)
-    if k:
-        log.info("%s: resuming after %d windows", seg_dir, k)
+    first = len(rows)
+    rebuild_memory(seq, gt, [window(j) for j in range(first)], segmenter, cfg)
+    if first:
+        log.info("%s: resuming after %d windows", seg_dir, first)
     last_growth = time.monotonic()
-    with open(seg_dir / "windows.csv", "a", newline="") as f:
-        writer = csv.writer(f)
-        while True:
-            while window(k)[1] <= slicer.end_us:
-                t0, t1 = window(k)
-                res = segmenter.step(seq.events(t0, t1), t0, t1, None, refine_motion=False)
-                write_masks(seg_dir, k, res)
-                rows.extend(finish_windows(seg_dir, segmenter, [(k, res)], cfg, writer))
-                f.flush()
-                k += 1
+
+    def arrive(k: int) -> PreparedWindow | None:
+        """Window k prepared once its events are in; None once the recording is idle."""
+        nonlocal last_growth
+        t0, t1 = window(k)
+        while t1 > slicer.end_us:
             if slicer.refresh():
                 last_growth = time.monotonic()
             elif time.monotonic() - last_growth > cfg.stream.idle_s:
-                break
+                return None
             else:
                 time.sleep(cfg.stream.poll_ms / 1000)
+        return segmenter.prepare(seq.events(t0, t1), t0, t1)
+
+    k = first
+    with open(seg_dir / "windows.csv", "a", newline="") as f:
+        writer = csv.writer(f)
+        for prepared in lookahead(arrive, itertools.count(first), cfg.prepare_ahead):
+            if prepared is None:
+                break
+            res = segmenter.finish(prepared)
+            write_masks(seg_dir, k, res)
+            rows.append(write_window(seg_dir, k, res, cfg, writer))
+            f.flush()
+            k += 1
     if not rows:
         raise DataError(slicer.path, "the recording never held a full window")
     finish(seg_dir, rows, seq.start_us, k)

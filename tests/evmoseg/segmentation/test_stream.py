@@ -39,7 +39,7 @@ def test_streamed_windows_equal_the_offline_run(tiny_data, tiny_checkpoint, tmp_
     a, b = read_windows(offline / "windows.csv"), read_windows(streamed / "windows.csv")
     assert [r[:2] for r in a] == [r[:2] for r in b] and len(a) == 6
     for (_, _, Ta), (_, _, Tb) in zip(a, b, strict=True):
-        np.testing.assert_allclose(Ta, Tb, atol=1e-6)  # refined alone or in a batch: the same
+        np.testing.assert_allclose(Ta, Tb, atol=1e-6)
     for ma, mb in zip(masks(offline), masks(streamed), strict=True):
         assert np.array_equal(ma, mb)
 

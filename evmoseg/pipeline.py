@@ -177,7 +177,7 @@ class MotionSegmenter:
     maximisation on the pixels the mask calls static (`evmoseg.pose_refinement`); the
     segmentation net's input keeps the net's own pose, which it was trained with. `step` does
     a window's two halves, `prepare` and `finish`, one after the other; a driver may prepare
-    the next window while it finishes this one (`evmoseg.segmentation.lookahead`).
+    the next window while it finishes this one (`evmoseg.lookahead`).
     """
 
     def __init__(

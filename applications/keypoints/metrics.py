@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -73,12 +74,21 @@ def gt_labels(
     gt_masks: a MaskSequence (`timestamps_us`, `read(i).moving` (H, W) bool, `files`) whose
     masks must have the (W, H) `resolution` of the tracked frames.
     """
+    return gt_labels_of([log], gt_masks, resolution, tolerance_us)[0]
+
+
+def gt_labels_of(
+    logs: Sequence[TrackLog], gt_masks, resolution: tuple[int, int], tolerance_us: int
+) -> list[np.ndarray]:
+    """`gt_labels` of several logs of the same frames, reading each GT mask once."""
     width, height = resolution
-    labels = np.full(len(log), UNLABELLED, np.int8)
-    positioned = np.flatnonzero(np.isin(log.status, POSITIONED))
-    times, groups = np.unique(log.t_us[positioned], return_inverse=True)
-    for k, t_us in enumerate(times):
-        i = nearest_index(gt_masks.timestamps_us, int(t_us), tolerance_us)
+    t_us = np.concatenate([log.t_us for log in logs])
+    xy = np.concatenate([log.xy for log in logs])
+    labels = np.full(len(t_us), UNLABELLED, np.int8)
+    positioned = np.flatnonzero(np.isin(np.concatenate([log.status for log in logs]), POSITIONED))
+    times, groups = np.unique(t_us[positioned], return_inverse=True)
+    for k, t in enumerate(times):
+        i = nearest_index(gt_masks.timestamps_us, int(t), tolerance_us)
         if i is None:
             continue
         moving = gt_masks.read(i).moving
@@ -88,8 +98,8 @@ def gt_labels(
                 f"GT mask is {moving.shape[1]}x{moving.shape[0]}, the frames are {width}x{height}",
             )
         rows = positioned[groups == k]
-        labels[rows] = on_mask(log.xy[rows], moving)
-    return labels
+        labels[rows] = on_mask(xy[rows], moving)
+    return np.split(labels, np.cumsum([len(log) for log in logs])[:-1])
 
 
 def track_metrics(
@@ -187,14 +197,17 @@ def evaluate_logs(
     tracked; tolerance_us: largest time between a frame and its GT mask.
     """
 
-    def score(log: TrackLog) -> tuple[TrackMetrics, np.ndarray]:
-        labels = gt_labels(log, gt_masks, resolution, tolerance_us)
-        return track_metrics(log.track_id, log.status, labels, num_frames), labels
-
-    with_masks, labels = score(masked)
-    without_masks = with_masks if unmasked is masked else score(unmasked)[0]
-    dynamic = dynamic_track_ids(masked.track_id, labels)
-    frame_metrics = None if per_frame is None else score(per_frame)[0]
+    logs = [masked] + ([] if unmasked is masked else [unmasked])
+    logs += [] if per_frame is None else [per_frame]
+    labels = gt_labels_of(logs, gt_masks, resolution, tolerance_us)
+    scores = [
+        track_metrics(log.track_id, log.status, lab, num_frames)
+        for log, lab in zip(logs, labels, strict=True)
+    ]
+    with_masks = scores[0]
+    without_masks = with_masks if unmasked is masked else scores[1]
+    dynamic = dynamic_track_ids(masked.track_id, labels[0])
+    frame_metrics = None if per_frame is None else scores[-1]
     return TrackEvaluation(
         sequence, masks, with_masks, without_masks, tolerance_us, dynamic, frame_metrics
     )

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -42,6 +43,7 @@ from applications.masks import (
 from applications.rerun_log import log_keypoint_frame
 from evmoseg.config import save_config
 from evmoseg.io import atomic_open
+from evmoseg.lookahead import lookahead
 
 if TYPE_CHECKING:
     from evmoseg.viz.recording import Recording
@@ -158,7 +160,8 @@ class KeypointPipeline:
     def _run_trackers(self, frames: EventViewFrames, masks: MotionMasks | None) -> _Runs:
         """One pass over the frames: the tracker with masks and, when there are masks, a twin
         without them (the 'without masks' reference on exactly the same frames) and, with the
-        per-track decision, a twin with the paper's per-frame filter."""
+        per-track decision, a twin with the paper's per-frame filter; the twins run beside it,
+        each in its own thread."""
         cfg = self.config
         per_track = self._per_track(masks)
         masked = KltTracker(cfg.tracker, cfg.classifier if per_track else None)
@@ -170,29 +173,41 @@ class KeypointPipeline:
         steps, twin_steps, frame_steps = [], [], []
         without_mask = 0
         tracker_s = 0.0
-        for i in tqdm(range(len(frames)), desc=self.seq.name, disable=not self.progress):
-            gray = frames.read(i)
+
+        def frame_inputs(i: int) -> tuple[int, np.ndarray, np.ndarray | None, np.ndarray | None]:
             t_us = int(frames.timestamps_us[i])
             moving = masks.at(t_us) if masks is not None else None
-            without_mask += masks is not None and moving is None
-            cues = None
-            if per_track:
-                dt_us = t_us - int(frames.timestamps_us[i - 1]) if i else 0
-                cues = FrameCues(
-                    masks.probability_at(t_us), rigid.at(t_us, dt_us) if rigid else None
-                )
-            t0 = time.perf_counter()
-            if per_track:
-                steps.append(masked.step(gray, cues=cues))
-            else:
-                steps.append(masked.step(gray, moving))
-            tracker_s += time.perf_counter() - t0
-            if unmasked is not None:
-                twin_steps.append(unmasked.step(gray))
-            if per_frame is not None:
-                frame_steps.append(per_frame.step(gray, moving))
-            if self.recording is not None:
-                log_keypoint_frame(self.recording, t_us, gray, steps[-1], moving)
+            probability = masks.probability_at(t_us) if per_track else None
+            return t_us, frames.read(i), moving, probability
+
+        # the next frame and its masks are read, and the twins track, in other threads (OpenCV
+        # releases the GIL)
+        inputs = lookahead(frame_inputs, range(len(frames)))
+        bar = tqdm(inputs, total=len(frames), desc=self.seq.name, disable=not self.progress)
+        with ThreadPoolExecutor(2, "evmoseg-twin") as pool:
+            for i, (t_us, gray, moving, probability) in enumerate(bar):
+                without_mask += masks is not None and moving is None
+                twin = framed = None
+                if unmasked is not None:
+                    twin = pool.submit(unmasked.step, gray)
+                if per_frame is not None:
+                    framed = pool.submit(per_frame.step, gray, moving)
+                cues = None
+                if per_track:
+                    dt_us = t_us - int(frames.timestamps_us[i - 1]) if i else 0
+                    cues = FrameCues(probability, rigid.at(t_us, dt_us) if rigid else None)
+                t0 = time.perf_counter()
+                if per_track:
+                    steps.append(masked.step(gray, cues=cues))
+                else:
+                    steps.append(masked.step(gray, moving))
+                tracker_s += time.perf_counter() - t0
+                if twin is not None:
+                    twin_steps.append(twin.result())
+                if framed is not None:
+                    frame_steps.append(framed.result())
+                if self.recording is not None:
+                    log_keypoint_frame(self.recording, t_us, gray, steps[-1], moving)
         if without_mask:
             log.info("%d of %d frames had no mask within the tolerance", without_mask, len(frames))
         times = [int(t) for t in frames.timestamps_us]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,34 +75,43 @@ def run_lidar(
     scans = reader.scans(*_time_range(seq, cfg))
     total = getattr(reader, "num_scans", None)
     t_read = time.perf_counter()
-    for scan in tqdm(scans, total=total, desc=f"{seq.name} lidar", disable=not progress):
-        read_s += time.perf_counter() - t_read
-        n_scans += 1
+
+    def register_raw(scan: LidarScan) -> float:
         t0 = time.perf_counter()
         raw.register(scan.points, scan.t_point_us, scan.t_us)
-        raw_s += time.perf_counter() - t0
-        if masked is not None:
-            t0 = time.perf_counter()
-            proj = project_to_camera(
-                scan.points, T_camRect0_lidar, K, resolution, cfg.dynamic_filter.min_depth_m
-            )
-            mask = masks.covering(_view_time_us(scan, proj.in_view), cfg.dynamic_filter.window_us)
-            if mask is None:
-                without_mask += 1
-                moving = np.zeros(scan.num_points, bool)
-            else:
-                moving = _moving(proj, mask, masks, cfg, resolution)
-            moving = memory.update(scan.points, moving, proj.in_view)
-            keep = ~moving
-            if kept is not None:
-                kept.append(np.packbits(keep))
-            times = None if scan.t_point_us is None else scan.t_point_us[keep]
-            masked.register(scan.points[keep], times, scan.t_us)
-            masked_s += time.perf_counter() - t0
-            gt = _gt_labels(labels, scan)
-            if gt is not None:
-                counts.add(gt, moving, proj.in_view)
-        t_read = time.perf_counter()
+        return time.perf_counter() - t0
+
+    # the raw run registers each scan in a second thread while this one filters it for the
+    # masked run (KISS-ICP's C++ releases the GIL)
+    with ThreadPoolExecutor(1, "evmoseg-raw-icp") as pool:
+        for scan in tqdm(scans, total=total, desc=f"{seq.name} lidar", disable=not progress):
+            read_s += time.perf_counter() - t_read
+            n_scans += 1
+            raw_done = pool.submit(register_raw, scan)
+            if masked is not None:
+                t0 = time.perf_counter()
+                proj = project_to_camera(
+                    scan.points, T_camRect0_lidar, K, resolution, cfg.dynamic_filter.min_depth_m
+                )
+                view_us = _view_time_us(scan, proj.in_view)
+                mask = masks.covering(view_us, cfg.dynamic_filter.window_us)
+                if mask is None:
+                    without_mask += 1
+                    moving = np.zeros(scan.num_points, bool)
+                else:
+                    moving = _moving(proj, mask, masks, cfg, resolution)
+                moving = memory.update(scan.points, moving, proj.in_view)
+                keep = ~moving
+                if kept is not None:
+                    kept.append(np.packbits(keep))
+                times = None if scan.t_point_us is None else scan.t_point_us[keep]
+                masked.register(scan.points[keep], times, scan.t_us)
+                masked_s += time.perf_counter() - t0
+                gt = _gt_labels(labels, scan)
+                if gt is not None:
+                    counts.add(gt, moving, proj.in_view)
+            raw_s += raw_done.result()
+            t_read = time.perf_counter()
     if n_scans == 0:
         raise DataError(reader.path, "no LiDAR scans within the sequence's time range")
     if without_mask:

@@ -46,11 +46,11 @@ def segment_sequence(
     Finished windows are kept (their poses in windows.csv) when run.json names the same layout,
     checkpoint content and config (evmoseg.segmentation.results), the temporal memory is rebuilt
     from the windows before the first missing one. With cfg.prepare_ahead the next window is
-    prepared while this one is finished (`evmoseg.segmentation.lookahead`)."""
+    prepared while this one is finished (`evmoseg.lookahead`)."""
     from tqdm import tqdm
 
     from evmoseg.data.windows import sequence_windows
-    from evmoseg.segmentation.lookahead import lookahead
+    from evmoseg.lookahead import lookahead, split_torch_threads
 
     windows = sequence_windows(seq, cfg.slicer)  # no events, too short: before any work
     seg_dir, gt, segmenter, rows = open_run(seq, checkpoint, out, cfg, name)
@@ -71,9 +71,12 @@ def segment_sequence(
         oracle = window_oracle(seq, gt, t0, t1, segmenter, cfg)
         return events, segmenter.prepare(events, t0, t1, oracle)
 
-    prepared = lookahead(prepare, range(done, len(windows)), cfg.prepare_ahead)
-    bar = tqdm(prepared, initial=done, total=len(windows), disable=not progress, desc=seq.name)
-    with open(seg_dir / "windows.csv", "a", newline="") as f:
+    with (
+        split_torch_threads(cfg.prepare_ahead) as initializer,
+        open(seg_dir / "windows.csv", "a", newline="") as f,
+    ):
+        prepared = lookahead(prepare, range(done, len(windows)), cfg.prepare_ahead, initializer)
+        bar = tqdm(prepared, initial=done, total=len(windows), disable=not progress, desc=seq.name)
         writer = csv.writer(f)
         for k, (events, window) in enumerate(bar, start=done):
             res = segmenter.finish(window)

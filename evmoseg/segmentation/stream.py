@@ -5,7 +5,7 @@ single-writer / multiple-reader mode (`EventsH5Writer(live=True)`; `python -m ev
 replay` plays a finished recording that way). Every poll reads how far the file's ms_to_idx
 has grown; each window that ends inside it is segmented at once, and its masks,
 probabilities, motion and windows.csv row are written as soon as it is finished, while the
-next one is awaited and prepared (`evmoseg.segmentation.lookahead`). The results folder is the
+next one is awaited and prepared (`evmoseg.lookahead`). The results folder is the
 one `segment_sequence` writes, resumable the same way, and counts as complete (done.json) once
 the recording has not grown for `stream.idle_s`.
 """
@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from evmoseg.errors import ConfigError, DataError
+from evmoseg.lookahead import lookahead, split_torch_threads
 from evmoseg.segmentation.config import SegmentConfig
-from evmoseg.segmentation.lookahead import lookahead
 from evmoseg.segmentation.results import finish
 from evmoseg.segmentation.run import open_run, rebuild_memory, write_masks, write_window
 
@@ -84,9 +84,13 @@ def segment_stream(
         return segmenter.prepare(seq.events(t0, t1), t0, t1)
 
     k = first
-    with open(seg_dir / "windows.csv", "a", newline="") as f:
+    with (
+        split_torch_threads(cfg.prepare_ahead) as initializer,
+        open(seg_dir / "windows.csv", "a", newline="") as f,
+    ):
         writer = csv.writer(f)
-        for prepared in lookahead(arrive, itertools.count(first), cfg.prepare_ahead):
+        windows = itertools.count(first)
+        for prepared in lookahead(arrive, windows, cfg.prepare_ahead, initializer):
             if prepared is None:
                 break
             res = segmenter.finish(prepared)

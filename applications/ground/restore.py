@@ -9,7 +9,6 @@ height is the median z of the nearest ground points in x-y (LiDAR frame, z up).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def masked_ground(
@@ -28,6 +27,8 @@ def masked_ground(
     masked_idx = np.flatnonzero(masked)
     if height_m <= 0 or len(ground_idx) < neighbours or len(masked_idx) == 0:
         return out
+    from scipy.spatial import cKDTree  # here: commands that never restore ground skip scipy
+
     tree = cKDTree(points_lidar[ground_idx, :2])
     dist, nn = tree.query(points_lidar[masked_idx, :2], k=neighbours, distance_upper_bound=radius_m)
     enough = np.isfinite(dist).all(axis=1)  # missing neighbours have infinite distance

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from evmoseg.errors import DataError
 from evmoseg.io import atomic_open
@@ -64,6 +63,8 @@ def read_tum(
         data, t_us, finite = data[keep], t_us[keep], finite[keep]
     T = np.full((len(data), 4, 4), np.nan)
     T[finite] = np.eye(4)
+    from scipy.spatial.transform import Rotation  # here: commands that read no poses skip scipy
+
     T[finite, :3, :3] = Rotation.from_quat(data[finite, 4:8]).as_matrix()
     T[finite, :3, 3] = data[finite, 1:4]
     if not finite.all():
@@ -73,6 +74,8 @@ def read_tum(
 
 def write_tum(path: str | Path, t_us: np.ndarray, T: np.ndarray) -> None:
     """Write poses (N, 4, 4) at t_us (N,) as a TUM file (seconds, xyzw quaternions), atomically."""
+    from scipy.spatial.transform import Rotation
+
     q = Rotation.from_matrix(T[:, :3, :3]).as_quat()
     with atomic_open(path) as f:
         for t, p, qi in zip(np.asarray(t_us, np.int64), T[:, :3, 3], q, strict=True):

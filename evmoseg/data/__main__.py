@@ -1,7 +1,8 @@
 """`python -m evmoseg.data info --seq S [--data-root R]`: what a sequence holds (`--bag B`: a ROS
 bag); `convert --bag B --events-topic T --out R/S`: ROS bags as a DSEC-layout sequence;
 `replay --seq S --out R`: S's events written into R/S as they were recorded, as a live file
-that `python -m evmoseg.segment --stream` follows (docs/OUTPUTS.md#streaming)."""
+that `python -m evmoseg.segment --stream` follows; `follow --bag B.bag.active --events-topic T
+--out R/S`: the same from a ROS1 bag while it is recorded (docs/OUTPUTS.md#streaming)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,13 @@ from evmoseg.cli import (
     load_command_config,
     main_entry,
 )
-from evmoseg.data.bag_cli import add_convert_parser, run_bag_info, run_convert
+from evmoseg.data.bag_cli import (
+    add_convert_parser,
+    add_follow_parser,
+    run_bag_info,
+    run_convert,
+    run_follow,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--speed", type=float, default=1.0, help="x real time (default 1)")
     replay.add_argument("--chunk-ms", type=int, default=10, help="events per write (default 10)")
     add_debug_arg(replay)
+    add_follow_parser(sub)
     return parser
 
 
@@ -68,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         return run_convert(args)
     if args.command == "replay":
         return run_replay(args)
+    if args.command == "follow":
+        return run_follow(args)
     if args.bag:
         return run_bag_info(args)
     from evmoseg.config import resolve_data_root

@@ -1,4 +1,4 @@
-"""The ROS bag commands of `python -m evmoseg.data`: `convert` and `info --bag`."""
+"""The ROS bag commands of `python -m evmoseg.data`: `convert`, `follow` and `info --bag`."""
 
 from __future__ import annotations
 
@@ -45,6 +45,35 @@ def run_convert(args: argparse.Namespace) -> int:
         f"{result.path}: {result.num_events} events over {span_s:.3f} s, "
         f"{result.num_scans} LiDAR scans, {result.num_imu} IMU samples"
     )
+    return 0
+
+
+def add_follow_parser(sub: argparse._SubParsersAction) -> None:
+    """The `follow` subcommand: a ROS1 bag being recorded -> a live DSEC-layout sequence."""
+    from evmoseg.cli import add_config_args
+
+    follow = sub.add_parser(
+        "follow",
+        help="follow a ROS1 bag while it is recorded (NAME.bag.active) into a live sequence "
+        "that `segment --stream` reads",
+    )
+    follow.add_argument("--bag", required=True, help="the ROS1 bag being recorded")
+    follow.add_argument("--events-topic", required=True, help="dvs / EventPacket topic")
+    follow.add_argument(
+        "--camera-info-topic", help="sensor_msgs/CameraInfo topic (default: the first one)"
+    )
+    follow.add_argument("--out", required=True, help="sequence folder to write, DATA_ROOT/SEQ")
+    add_config_args(follow)
+
+
+def run_follow(args: argparse.Namespace) -> int:
+    from evmoseg.cli import load_command_config
+    from evmoseg.data.bag_follow import FollowConfig, follow_bag
+
+    cfg = load_command_config(FollowConfig, args)
+    result = follow_bag(args.bag, args.events_topic, args.out, args.camera_info_topic, cfg)
+    how = "closed by its recorder" if result.closed else f"idle for {cfg.idle_s:g} s"
+    print(f"wrote {result.path}: {result.num_events} events; the bag was {how}")
     return 0
 
 

@@ -89,7 +89,7 @@ class ConvertResult:
     cam_to_lidar: bool
 
 
-class _StampOrder:
+class StampOrder:
     """Checks that a topic's header stamps strictly increase from message to message."""
 
     def __init__(self, topic: str):
@@ -146,13 +146,20 @@ def _read_camera(bagset: BagSet, topic: str, events_topic: str) -> tuple[CameraM
     return camera_model_from_message(msg, message.bag, fallback), str(msg.header.frame_id)
 
 
-class _EventsWriter:
-    """Checks decoded batches and streams them into events.h5, opened at the first event."""
+class EventTopicWriter:
+    """Checks decoded batches and streams them into events.h5, opened at the first event
+    (`live`: readable while it grows, `EventsH5Writer(live=True)`)."""
 
     def __init__(
-        self, path: Path, topic: str, resolution: tuple[int, int], stack: contextlib.ExitStack
+        self,
+        path: Path,
+        topic: str,
+        resolution: tuple[int, int],
+        stack: contextlib.ExitStack,
+        live: bool = False,
     ):
         self.path = path
+        self.live = live
         self.topic = topic
         self.resolution = resolution
         self.stack = stack
@@ -194,7 +201,8 @@ class _EventsWriter:
         t_us = np.asarray(self.converter.to_dataset_us(t_ns), np.int64)
         if self.writer is None:
             self.first_us = int(t_us[0])
-            self.writer = self.stack.enter_context(EventsH5Writer(self.path, self.first_us))
+            writer = EventsH5Writer(self.path, self.first_us, live=self.live)
+            self.writer = self.stack.enter_context(writer)
         if t_us[-1] - self.first_us >= MAX_SPAN_US:
             raise DataError(
                 message.bag,
@@ -228,14 +236,14 @@ def _write_events(
     resolution: tuple[int, int],
     path: Path,
     progress: bool,
-) -> tuple[_EventsWriter, str | None]:
+) -> tuple[EventTopicWriter, str | None]:
     """Decode, check and write the events topic into `path`; (writer state, packet encoding)."""
-    order = _StampOrder(topic)
+    order = StampOrder(topic)
     decoder: EventStreamDecoder | None = None
     digest = None
     total = sum(t.count for t in bagset.topic(topic))
     with contextlib.ExitStack() as stack:
-        out = _EventsWriter(path, topic, resolution, stack)
+        out = EventTopicWriter(path, topic, resolution, stack)
         stream = bagset.messages(topic)
         for message in tqdm(stream, total=total, desc="events", unit="msg", disable=not progress):
             if decoder is None:
@@ -275,7 +283,7 @@ def _scans(
     bagset: BagSet, topic: str, converter: StampConverter, progress: bool
 ) -> Iterator[LidarScan]:
     """The LiDAR topic's scans in the events' clock, checked for increasing stamps."""
-    order = _StampOrder(topic)
+    order = StampOrder(topic)
     drops = NonFiniteLog(bagset.name)
     total = sum(t.count for t in bagset.topic(topic))
     for message in tqdm(
@@ -293,7 +301,7 @@ def _scans(
 
 def _imu(bagset: BagSet, topic: str, converter: StampConverter) -> ImuData:
     """The IMU topic's samples in the events' clock, checked for increasing stamps."""
-    order = _StampOrder(topic)
+    order = StampOrder(topic)
     t_us, rows = [], []
     for message in bagset.messages(topic):
         msg = message.deserialize()

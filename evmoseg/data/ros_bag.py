@@ -45,7 +45,8 @@ def bag_location(path: str | Path) -> Path:
 
 
 def is_ros1(path: Path) -> bool:
-    return path.suffix == ".bag"
+    """A ROS1 bag: `.bag`, or `.bag.active` while `rosbag record` writes it."""
+    return path.suffix == ".bag" or path.name.endswith(".bag.active")
 
 
 @contextlib.contextmanager

@@ -61,11 +61,17 @@ def _staging_folder(final: Path, overwrite: bool) -> Path:
 
 
 def _remove(tmp: Path) -> None:
-    for _ in range(5):  # a thread of the writer may still add files while it is removed
-        shutil.rmtree(tmp, ignore_errors=True)
-        if not tmp.exists():
-            break
-        time.sleep(0.1)
+    """Remove a staging folder, retrying: a thread of the writer may still add files, and an
+    interrupt while it is removed (SIGTERM again, a second Ctrl-C) must not leave it half
+    removed; the interrupt being handled is re-raised by the caller."""
+    for _ in range(5):
+        try:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if not tmp.exists():
+                return
+            time.sleep(0.1)
+        except KeyboardInterrupt:
+            continue
 
 
 @contextlib.contextmanager

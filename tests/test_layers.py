@@ -42,3 +42,14 @@ def test_applications_on_stored_masks_do_not_load_torch():
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
+
+
+def test_the_keypoint_tracker_starts_without_scipy():
+    # scipy (0.4-0.5 s) loads where poses are read or ground restored, not at the start
+    import subprocess
+    import sys
+
+    probe = "import sys, applications.keypoints.pipeline; print('scipy' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "False"

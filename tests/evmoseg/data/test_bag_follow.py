@@ -27,9 +27,12 @@ from evmoseg.errors import DataError
 FAST = FollowConfig(wait_s=10, poll_ms=5, idle_s=1.5)
 
 
-def write_small_chunks(bag: Bag, path: Path) -> Path:
+def write_small_chunks(bag: Bag, path: Path, compression=None) -> Path:
     """`bag` as a ROS1 bag of 4 kB chunks (many chunks, as a long recording has)."""
-    with Writer1(path) as writer:
+    writer = Writer1(path)
+    if compression is not None:
+        writer.set_compression(compression)
+    with writer:
         writer.chunk_threshold = 4096
         conns = {}
         for topic, msgtype, record_ns, msg in sorted(bag.items, key=lambda i: i[2]):
@@ -39,17 +42,22 @@ def write_small_chunks(bag: Bag, path: Path) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory):
-    """A finished ROS1 bag (dvs events over 1 s after their camera info) and its conversion."""
-    root = tmp_path_factory.mktemp("follow")
-    x, y, p, t_us, t_ns = known_events()
+def dvs_bag() -> Bag:
+    """dvs events over 1 s after their camera info."""
+    x, y, p, _, t_ns = known_events()
     bag = Bag(ros1=True)
     bag.camera_info("/dvs/camera_info", DAY_NS + NOON_US * 1000 - 1000)
     bag.event_arrays("/dvs/events", DVS_EVENT_ARRAY, x, y, p, t_ns)
-    path = write_small_chunks(bag, root / "robot.bag")
+    return bag
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A finished ROS1 bag of `dvs_bag` and its conversion."""
+    root = tmp_path_factory.mktemp("follow")
+    path = write_small_chunks(dvs_bag(), root / "robot.bag")
     result = convert_bags([path], "/dvs/events", root / "converted", progress=False)
-    assert result.num_events == t_us.size
+    assert result.num_events == known_events()[3].size
     return path, root / "converted"
 
 
@@ -113,6 +121,18 @@ def test_a_finished_bag_and_a_recorder_that_stopped(recording, tmp_path):
     assert not result.closed and 0 < result.num_events < read_h5(converted)["t"].size
     h5 = read_h5(tmp_path / "killed")
     assert h5["t"].size == result.num_events
+
+
+@pytest.mark.parametrize("compression", ["BZ2", "LZ4"])
+def test_compressed_chunks(recording, tmp_path, compression):
+    fmt = Writer1.CompressionFormat[compression]
+    packed = write_small_chunks(dvs_bag(), tmp_path / "packed.bag", fmt)
+    active = tmp_path / "packed.bag.active"
+    writer = threading.Thread(target=record, args=(packed, active))
+    writer.start()
+    follow_bag(active, "/dvs/events", tmp_path / "live", cfg=FAST)
+    writer.join()
+    assert_same_sequence(tmp_path / "live", recording[1])
 
 
 def test_a_chunk_is_read_once_its_length_is_written(recording, tmp_path):

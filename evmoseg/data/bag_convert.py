@@ -89,7 +89,7 @@ class ConvertResult:
     cam_to_lidar: bool
 
 
-class StampOrder:
+class _StampOrder:
     """Checks that a topic's header stamps strictly increase from message to message."""
 
     def __init__(self, topic: str):
@@ -229,6 +229,38 @@ class EventTopicWriter:
         self.writer.close(self.last_us + 1)
 
 
+class EventTopicDecoder:
+    """Decodes one events topic message by message, checking what `convert` checks: one
+    definition (md5 / hash) throughout, content that decodes, packet stamps that increase."""
+
+    def __init__(self, topic: str, msgtype: str):
+        self.topic, self.msgtype = topic, msgtype
+        self.order = _StampOrder(topic)
+        self.decoder: EventStreamDecoder | None = None
+        self.digest: str | None = None
+
+    def decode(self, message: BagMessage) -> EventBatch:
+        """The events of `message`, the topic's next message."""
+        if self.decoder is None:
+            self.decoder = EventStreamDecoder(self.msgtype, message.connection.digest, message.ros1)
+            self.digest = message.connection.digest
+        elif message.connection.digest != self.digest:
+            raise DataError(
+                message.bag,
+                f"topic {self.topic!r} is {self.msgtype} of another definition here than in the "
+                "bag before (md5 / hash differ)",
+            )
+        try:
+            header_ns, batch = self.decoder.decode(message.raw, message.deserialize)
+        except ValueError as e:
+            raise DataError(
+                message.bag, f"topic {self.topic!r} message {message.index}: {e}"
+            ) from e
+        if self.msgtype == EVENT_PACKET:
+            self.order.check(header_ns, message)  # the packets' time base
+        return batch
+
+
 def _write_events(
     bagset: BagSet,
     topic: str,
@@ -238,31 +270,15 @@ def _write_events(
     progress: bool,
 ) -> tuple[EventTopicWriter, str | None]:
     """Decode, check and write the events topic into `path`; (writer state, packet encoding)."""
-    order = StampOrder(topic)
-    decoder: EventStreamDecoder | None = None
-    digest = None
+    events = EventTopicDecoder(topic, msgtype)
     total = sum(t.count for t in bagset.topic(topic))
     with contextlib.ExitStack() as stack:
         out = EventTopicWriter(path, topic, resolution, stack)
         stream = bagset.messages(topic)
         for message in tqdm(stream, total=total, desc="events", unit="msg", disable=not progress):
-            if decoder is None:
-                decoder = EventStreamDecoder(msgtype, message.connection.digest, message.ros1)
-                digest = message.connection.digest
-            elif message.connection.digest != digest:
-                raise DataError(
-                    message.bag,
-                    f"topic {topic!r} is {msgtype} of another definition here than in the "
-                    "bag before (md5 / hash differ)",
-                )
-            try:
-                header_ns, batch = decoder.decode(message.raw, message.deserialize)
-            except ValueError as e:
-                raise DataError(message.bag, f"topic {topic!r} message {message.index}: {e}") from e
-            if msgtype == EVENT_PACKET:
-                order.check(header_ns, message)  # the packets' time base
-            out.add(batch, message)
+            out.add(events.decode(message), message)
         out.close(bagset.topic(topic)[0].bag)
+    decoder = events.decoder
     if decoder is not None:
         decoder.report(f"{bagset.name}: {topic}")
     return out, None if decoder is None else decoder.encoding
@@ -283,7 +299,7 @@ def _scans(
     bagset: BagSet, topic: str, converter: StampConverter, progress: bool
 ) -> Iterator[LidarScan]:
     """The LiDAR topic's scans in the events' clock, checked for increasing stamps."""
-    order = StampOrder(topic)
+    order = _StampOrder(topic)
     drops = NonFiniteLog(bagset.name)
     total = sum(t.count for t in bagset.topic(topic))
     for message in tqdm(
@@ -301,7 +317,7 @@ def _scans(
 
 def _imu(bagset: BagSet, topic: str, converter: StampConverter) -> ImuData:
     """The IMU topic's samples in the events' clock, checked for increasing stamps."""
-    order = StampOrder(topic)
+    order = _StampOrder(topic)
     t_us, rows = [], []
     for message in bagset.messages(topic):
         msg = message.deserialize()

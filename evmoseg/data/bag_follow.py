@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from evmoseg.config import Config
-from evmoseg.data.bag_convert import EventTopicWriter, StampOrder
+from evmoseg.data.bag_convert import EventTopicDecoder, EventTopicWriter
 from evmoseg.data.camera_info import (
     CAMERA_INFO_TYPE,
     cam_to_cam,
@@ -29,8 +29,8 @@ from evmoseg.data.camera_info import (
 from evmoseg.data.dsec.sequence import EVENTS_FILE, RECTIFY_CANDIDATES
 from evmoseg.data.dsec.writer import write_rectify_map, write_yaml
 from evmoseg.data.ros1_tail import Ros1Tail, TailMessage
-from evmoseg.data.ros_bag import BagMessage
-from evmoseg.data.ros_events import EVENT_PACKET, EVENT_TYPES, EventStreamDecoder, event_typestore
+from evmoseg.data.ros_bag import BagMessage, same_topic
+from evmoseg.data.ros_events import EVENT_TYPES, event_typestore
 from evmoseg.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -101,8 +101,7 @@ class _EventsTopic:
         self.typestore = event_typestore(ros1=True)
         self.counts: dict[str, int] = {}
         self.writer: EventTopicWriter | None = None
-        self.decoder: EventStreamDecoder | None = None
-        self.order = StampOrder(topic)
+        self.decoder: EventTopicDecoder | None = None
         self.waiting: list[BagMessage] = []  # events before the camera info
 
     def add(self, messages: list[TailMessage]) -> None:
@@ -119,14 +118,8 @@ class _EventsTopic:
             return
         for m in self.waiting:
             if self.decoder is None:
-                self.decoder = EventStreamDecoder(m.connection.msgtype, m.connection.digest, True)
-            try:
-                header_ns, batch = self.decoder.decode(m.raw, m.deserialize)
-            except ValueError as e:
-                raise DataError(self.bag, f"topic {m.topic!r} message {m.index}: {e}") from e
-            if self.decoder.msgtype == EVENT_PACKET:
-                self.order.check(header_ns, m)
-            self.writer.add(batch, m)
+                self.decoder = EventTopicDecoder(self.topic, m.connection.msgtype)
+            self.writer.add(self.decoder.decode(m), m)
         self.writer.flush()
         self.waiting = []
 
@@ -149,7 +142,7 @@ class _EventsTopic:
 
     @staticmethod
     def _wanted(topic: str, wanted: str | None) -> bool:
-        return wanted is None or topic.lstrip("/") == wanted.lstrip("/")
+        return wanted is None or same_topic(topic, wanted)
 
     def _start(self, info: BagMessage) -> EventTopicWriter:
         """Write the calibration of CameraInfo message `info`; the live events writer."""

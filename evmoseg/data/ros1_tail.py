@@ -78,20 +78,15 @@ class Ros1Tail:
             f.seek(self._pos)
             try:
                 header = Header.read(f)
-                op = header.get_uint8("op")
-                length = read_uint32(f)
-                if op == RecordType.CHUNK and length == 0:
-                    break  # the recorder is still writing this chunk
-                data = read_bytes(f, length)
+                if header.get_uint8("op") == RecordType.CHUNK:
+                    length = read_uint32(f)
+                    if length == 0:
+                        break  # the recorder is still writing this chunk
+                    out.extend(self._chunk(header, read_bytes(f, length)))
+                elif (message := self._record(header, f)) is not None:
+                    out.append(message)  # a record outside any chunk
             except ReaderError:
                 break  # the record is not complete yet
-            if op == RecordType.CHUNK:
-                compression = header.get_string("compression")
-                if compression not in decompressors:
-                    raise DataError(self.path, f"chunk compression {compression!r} unsupported")
-                out.extend(self._records(decompressors[compression](data)))
-            elif op in (RecordType.CONNECTION, RecordType.MSGDATA):
-                out.extend(self._records(self._raw_record(header, data)))
             self._pos = f.tell()
         self.finished = bool(index_pos) and self._pos >= index_pos
         return out
@@ -113,37 +108,37 @@ class Ros1Tail:
             self._pos = f.tell()
         return index_pos
 
-    @staticmethod
-    def _raw_record(header: Header, data: bytes) -> bytes:
-        """A record as it lies in a chunk (a connection or message outside any chunk)."""
-        fields = b"".join(
-            len(field).to_bytes(4, "little") + field
-            for field in (k.encode() + b"=" + v for k, v in header.items())
-        )
-        return len(fields).to_bytes(4, "little") + fields + len(data).to_bytes(4, "little") + data
-
-    def _records(self, chunk: bytes) -> list[TailMessage]:
+    def _chunk(self, header: Header, data: bytes) -> list[TailMessage]:
         """The messages of a chunk's records (registering its connections)."""
+        compression = header.get_string("compression")
+        if compression not in decompressors:
+            raise DataError(self.path, f"chunk compression {compression!r} unsupported")
+        chunk = decompressors[compression](data)
         out = []
         src = BytesIO(chunk)
         while src.tell() < len(chunk):
             try:
-                header = Header.read(src)
-                op = header.get_uint8("op")
-                if op == RecordType.CONNECTION:
-                    self._connection(header, Header.read(src))
-                elif op == RecordType.MSGDATA:
-                    conn = header.get_uint32("conn")
-                    time_ns = header.get_time("time")
-                    raw = read_bytes(src, read_uint32(src))
-                    if conn not in self.connections:
-                        raise DataError(self.path, f"message of unknown connection {conn}")
-                    out.append(TailMessage(self.connections[conn], time_ns, raw))
-                else:
-                    read_bytes(src, read_uint32(src))
+                message = self._record(Header.read(src), src)
             except ReaderError as e:
                 raise DataError(self.path, f"corrupt chunk before byte {self._pos}: {e}") from e
+            if message is not None:
+                out.append(message)
         return out
+
+    def _record(self, header: Header, src: BinaryIO) -> TailMessage | None:
+        """Read the rest of the record `header` began from `src`: a message, or None for a
+        connection (registered) and the index records."""
+        op = header.get_uint8("op")
+        if op == RecordType.CONNECTION:
+            self._connection(header, Header.read(src))
+            return None
+        data = read_bytes(src, read_uint32(src))
+        if op != RecordType.MSGDATA:
+            return None
+        conn = header.get_uint32("conn")
+        if conn not in self.connections:
+            raise DataError(self.path, f"message of unknown connection {conn}")
+        return TailMessage(self.connections[conn], header.get_time("time"), data)
 
     def _connection(self, header: Header, data: Header) -> None:
         conn = header.get_uint32("conn")

@@ -115,7 +115,7 @@ class BagMessage:
             ) from e
 
 
-def _same_topic(a: str, b: str) -> bool:
+def same_topic(a: str, b: str) -> bool:
     return a.lstrip("/") == b.lstrip("/")
 
 
@@ -164,7 +164,7 @@ class BagSet:
 
     def topic(self, topic: str) -> list[TopicInfo]:
         """Every bag's entry of `topic` (a leading '/' is optional), in bag order."""
-        return [t for t in self.all_topics() if _same_topic(t.topic, topic)]
+        return [t for t in self.all_topics() if same_topic(t.topic, topic)]
 
     def require(self, topic: str, msgtypes: Sequence[str], role: str) -> str:
         """The message type of `topic`, which must exist and carry one of `msgtypes`."""
@@ -190,7 +190,7 @@ class BagSet:
         """The bags holding `topic`, in the order of their first message of it."""
         if topic in self._topic_order:
             return self._topic_order[topic]
-        bags = [b for b in self.bags if any(_same_topic(t.topic, topic) for t in b.topics)]
+        bags = [b for b in self.bags if any(same_topic(t.topic, topic) for t in b.topics)]
 
         def first_record_ns(bag: BagInfo) -> int:
             with contextlib.closing(self._bag_messages(bag, topic)) as stream:
@@ -219,7 +219,7 @@ class BagSet:
         self, bag: BagInfo, topic: str, index: int = 0, start_ns: int | None = None
     ) -> Iterator[BagMessage]:
         with open_bag(bag.path) as reader:
-            connections = [c for c in reader.connections if _same_topic(c.topic, topic)]
+            connections = [c for c in reader.connections if same_topic(c.topic, topic)]
             stream = reader.messages(connections, start=start_ns)
             for i, (connection, record_ns, raw) in enumerate(_guarded(stream, bag.path)):
                 yield BagMessage(

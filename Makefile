@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.evmoseg-installed
 
 .PHONY: setup demo test lint bench system-deps train-lite train-paper-synthetic ablation-lite results-lite \
-	train-evimo-lite results-evimo-lite
+	train-evimo-lite results-evimo-lite train-varied
 
 setup: system-deps $(STAMP)
 
@@ -77,6 +77,16 @@ train-evimo-lite: setup
 	$(call first_two_stages,$(EVIMO_LITE),OMP_NUM_THREADS=1)
 	$(PY) -m evmoseg.train --config $(EVIMO_LITE)/segmentation.yaml
 	$(PY) -m evmoseg.export --checkpoint out/train/evimo_lite/segmentation/best.pt --out out/evmoseg-lite-evimo.pt
+
+# The shipped lite model's segmentation network fine-tuned for other sensors: generate the lite
+# training and validation drives and the sensor-varied ones of configs/sim/dataset_varied.yaml
+# (resumable), train ($(VARIED)), then export out/evmoseg-lite-varied.pt.
+VARIED := configs/train/lite/segmentation_varied.yaml
+train-varied: setup
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2 --splits train,val
+	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset_varied.yaml --jobs 2
+	$(PY) -m evmoseg.train --config $(VARIED)
+	$(PY) -m evmoseg.export --checkpoint out/train/lite/segmentation_varied/best.pt --out out/evmoseg-lite-varied.pt
 
 # The paper's architecture (ResNet34) on a subset of the synthetic world, for one GPU lent for about
 # 15 minutes: each stage stops at its optim.max_minutes, then the test split is scored

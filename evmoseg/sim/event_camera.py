@@ -21,7 +21,9 @@ past the render that caused it; the cost is a bias of -0.5 us on average.
 Noise (v2e-style, both Poisson over [t0, t1) with uniform random times):
   * leak events: ON only, per-pixel rates log-normal around `leak_rate_hz` (mean preserved);
   * shot noise: random polarity, `shot_rate_hz` at full intensity rising linearly to
-    `shot_rate_hz * shot_dark_factor` at zero intensity (dark pixels are noisier).
+    `shot_rate_hz * shot_dark_factor` at zero intensity (dark pixels are noisier);
+  * hot pixels: a share `hot_pixel_fraction` of the pixels, drawn once, fire random-polarity
+    events at `hot_pixel_rate_hz` each whatever the scene does (none by default).
 Noise events are independent of the pixel state: they neither move `ref` nor pass through (or
 reset) the refractory filter. v2e applies the refractory period to all events; at 0.1-5 Hz per pixel
 against a 100 us refractory period, the fraction of noise events that would interact with a signal
@@ -107,6 +109,8 @@ class EventCameraConfig(Config):
     leak_rate_sigma: float = Field(0.1, ge=0)
     shot_rate_hz: float = Field(1.0, ge=0)
     shot_dark_factor: float = Field(4.0, ge=0)
+    hot_pixel_fraction: float = Field(0.0, ge=0, le=1)
+    hot_pixel_rate_hz: float = Field(50.0, ge=0)
     eps: float = Field(DEFAULT_EPS, gt=0)
     linlog_threshold: float = Field(DEFAULT_LINLOG_THRESHOLD, ge=0, lt=1)
 
@@ -146,6 +150,7 @@ class EventCamera:
         self.leak_rate_hz = float(cfg.leak_rate_hz)
         self.shot_rate_hz = float(cfg.shot_rate_hz)
         self.shot_dark_factor = float(cfg.shot_dark_factor)
+        self.hot_pixel_rate_hz = float(cfg.hot_pixel_rate_hz)
         self.eps = float(cfg.eps)
         self.linlog_threshold = float(cfg.linlog_threshold)
 
@@ -164,6 +169,11 @@ class EventCamera:
             self._leak_cdf = np.cumsum(rates)
         else:
             self._leak_cdf = np.zeros(0)
+        # Drawn only when asked for, so the default camera's random stream stays as it was.
+        if cfg.hot_pixel_fraction > 0 and cfg.hot_pixel_rate_hz > 0:
+            self._hot = np.sort(rng.choice(n, rng.binomial(n, cfg.hot_pixel_fraction), False))
+        else:
+            self._hot = np.zeros(0, np.intp)
 
         self._L0 = np.zeros(n, np.float32)
         self._ref = np.zeros(n, np.float32)
@@ -338,7 +348,7 @@ class EventCamera:
             k += 1
 
     def _noise_events(self, L1f: np.ndarray, t0: int, dt: int, parts: _EventParts) -> None:
-        """Leak and shot-noise events over [t0, t0 + dt) us."""
+        """Leak, shot-noise and hot-pixel events over [t0, t0 + dt) us."""
         dt_s = dt * 1e-6
         if self._leak_cdf.size:
             total = self._leak_cdf[-1]
@@ -365,3 +375,10 @@ class EventCamera:
                 keep = self.rng.random(count) * max_factor < factor
                 pol = np.where(self.rng.random(count) < 0.5, np.int8(1), np.int8(-1))
                 parts.add(idx[keep].astype(np.intp), t0 + t_off[keep].astype(np.int64), pol[keep])
+        if self._hot.size:
+            count = int(self.rng.poisson(self.hot_pixel_rate_hz * self._hot.size * dt_s))
+            if count:
+                idx = self._hot[self.rng.integers(0, self._hot.size, count)]
+                t = t0 + np.floor(self.rng.random(count) * dt).astype(np.int64)
+                pol = np.where(self.rng.random(count) < 0.5, np.int8(1), np.int8(-1))
+                parts.add(idx.astype(np.intp), t, pol)

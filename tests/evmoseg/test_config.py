@@ -123,6 +123,30 @@ def test_small_dataset_is_a_subset_of_the_full_one():
         assert entries and all(e in full.splits[split] for e in entries), split
 
 
+def test_varied_drives_are_new_worlds_seen_by_other_sensors():
+    """dataset_varied.yaml: seeds no split of dataset.yaml uses, overrides the profiles accept,
+    sensors from 240x180 to 640x480, and names the varied recipe's training glob matches."""
+    from fnmatch import fnmatch
+
+    from evmoseg.sim.config import load_profile
+    from evmoseg.sim.synthetic_dataset import DatasetConfig
+    from evmoseg.train.config import TrainConfig
+
+    full = load_config(DatasetConfig, CONFIG_DIR / "sim/dataset.yaml")
+    varied = load_config(DatasetConfig, CONFIG_DIR / "sim/dataset_varied.yaml")
+    (entries,) = varied.splits.values()
+    used = {e.seed for split in full.splits.values() for e in split}
+    assert not used & {e.seed for e in entries}
+    for e in entries:
+        load_profile(e.profile, e.overrides)
+    widths = {(e.resolution or varied.resolution)[0] for e in entries}
+    assert min(widths) == 240 and max(widths) == 640 and len(widths) >= 4
+    train = load_config(TrainConfig, CONFIG_DIR / "train/lite/segmentation_varied.yaml").data.train
+    (pattern,) = [n for n in train if "*" in n]
+    assert all(fnmatch(f"{split}/{e.seq}", pattern) for split in varied.splits for e in entries)
+    assert not any(fnmatch(f"{s}/{e.seq}", pattern) for s, es in full.splits.items() for e in es)
+
+
 def _write(path, text):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)

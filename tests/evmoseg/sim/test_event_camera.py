@@ -183,6 +183,29 @@ def test_shot_noise_rate_grows_in_the_dark_and_polarity_is_balanced():
     assert abs(on_fraction - 0.5) < 0.01  # sd ~0.0013 over ~80k events
 
 
+def test_hot_pixels_are_a_fixed_share_firing_at_their_rate():
+    h, w, share, rate, seconds = 100, 100, 0.01, 40.0, 2.0
+    cam = noise_camera(h, w, hot_pixel_fraction=share, hot_pixel_rate_hz=rate)
+    ev = run_static(cam, np.full((h, w), -1.0, np.float32), 200, 10_000)
+    counts = np.bincount(ev["y"].astype(np.int64) * w + ev["x"], minlength=h * w)
+    hot = np.flatnonzero(counts)
+    # the share is binomial around 100 pixels (sd 10); every one of them fires (80 expected each)
+    assert 60 <= hot.size <= 140
+    assert abs(counts[hot].mean() - rate * seconds) < 0.1 * rate * seconds
+    assert abs(np.mean(ev["p"] == 1) - 0.5) < 0.03
+    # the same pixels stay hot: each fires in both halves of the run
+    pix = ev["y"].astype(np.int64) * w + ev["x"]
+    first = ev["t"] < 1_000_000
+    assert set(pix[first]) == set(pix[~first]) == set(hot)
+
+
+def test_no_hot_pixels_leaves_the_random_stream_unchanged():
+    L = np.full((20, 30), -1.0, np.float32)
+    base = run_static(noise_camera(20, 30, shot_rate_hz=5.0), L, 20, 10_000)
+    zero = run_static(noise_camera(20, 30, shot_rate_hz=5.0, hot_pixel_rate_hz=0.0), L, 20, 10_000)
+    assert all(np.array_equal(base[k], zero[k]) for k in ("x", "y", "t", "p"))
+
+
 def test_static_input_without_noise_is_silent():
     cam = exact_camera(4, 5)
     L = np.random.default_rng(0).normal(-1.0, 0.3, (4, 5)).astype(np.float32)

@@ -152,8 +152,9 @@ def generate_dataset(
         else:
             # one sequence per process: much of the simulator is Python holding the GIL, so
             # processes use the cores that its threaded parts (shading, ray casts) leave idle.
-            # Leaving the block (done, a failure, Ctrl-C or SIGTERM) terminates the workers, and
-            # SIGTERM makes each of them remove its staging folder. A parent killed outright
+            # Done, the workers exit on their own; leaving the block otherwise (a failure,
+            # Ctrl-C or SIGTERM) terminates them, and SIGTERM makes each of them remove its
+            # staging folder. A parent killed outright
             # (SIGKILL) cannot: the kernel then sends its workers SIGTERM (_init_worker), and
             # a worker renames a finished sequence only while its parent lives.
             parent = os.getpid()
@@ -162,6 +163,8 @@ def generate_dataset(
             with context.Pool(jobs, initializer=_init_worker, initargs=(parent,)) as pool:
                 for _ in pool.imap_unordered(_generate_job, jobs_args):
                     bar.update()  # the first failure re-raises here
+                pool.close()  # idle workers terminated would print SIGTERM's interrupt
+                pool.join()
     return [config.target(out, split, spec) for split, spec in todo]
 
 

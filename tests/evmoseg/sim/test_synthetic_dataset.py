@@ -153,6 +153,23 @@ def test_the_dataset_command_clears_a_killed_runs_staging_folders(tmp_path):
     assert not stale.exists() and (tmp_path / "train" / "a").is_dir()
 
 
+def test_parallel_workers_end_quietly_when_done(tmp_path):
+    config = {
+        "resolution": [64, 48],
+        "duration_s": 0.2,
+        "splits": {"train": [{"seq": "a", "seed": 1}, {"seq": "b", "seed": 2}]},
+    }
+    (tmp_path / "dataset.yaml").write_text(yaml.safe_dump(config))
+    cmd = [sys.executable, "-m", "evmoseg.sim.dataset", "--out", str(tmp_path / "data")]
+    cmd += ["--jobs", "2", "--config", str(tmp_path / "dataset.yaml"), "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "KeyboardInterrupt" not in proc.stderr
+    assert (tmp_path / "data" / "train" / "a").is_dir() and (
+        tmp_path / "data" / "train" / "b"
+    ).is_dir()
+
+
 def test_a_sequence_may_have_its_own_resolution(tmp_path):
     from evmoseg.data import open_sequence
     from evmoseg.sim.synthetic_dataset import DatasetConfig, generate_dataset

@@ -154,9 +154,9 @@ def generate_dataset(
             # processes use the cores that its threaded parts (shading, ray casts) leave idle.
             # Done, the workers exit on their own; leaving the block otherwise (a failure,
             # Ctrl-C or SIGTERM) terminates them, and SIGTERM makes each of them remove its
-            # staging folder. A parent killed outright
-            # (SIGKILL) cannot: the kernel then sends its workers SIGTERM (_init_worker), and
-            # a worker renames a finished sequence only while its parent lives.
+            # staging folder. A parent killed outright (SIGKILL) cannot: the kernel then sends
+            # its workers SIGTERM (_init_worker), and a worker renames a finished sequence only
+            # while its parent lives.
             parent = os.getpid()
             jobs_args = [(out, config, s, p, False, parent) for s, p in todo]
             context = get_context("spawn")

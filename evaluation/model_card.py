@@ -20,28 +20,49 @@ def _f(v: float, digits: int = 3) -> str:
     return "n/a" if v is None or v != v else f"{v:.{digits}f}"
 
 
-# What differs between the recipes: (data config, make target, world, split command, limits)
-_RECIPES = {
+# What differs between the ego-motion variants: (world, split command, limits)
+_VARIANTS = {
     "depth_pose": (
-        "configs/sim/dataset.yaml",
-        "train-lite",
-        "lite",
         "the synthetic streets",
         "`python -m evaluation.split --split test`",
-        "box-shaped procedural streets, a fixed sun, an ideal ESIM-style sensor. It is a working "
+        "box-shaped procedural streets, a fixed sun, ESIM-style sensors. It is a working "
         "default for the demo and the applications, not a substitute for training on DSEC / "
         "DSEC-MOTS (`configs/train/paper/`)",
     ),
     "homography": (
-        "configs/sim/evimo.yaml",
-        "train-evimo-lite",
-        "evimo_lite",
         "the indoor synthetic world (EV-IMO npz layout)",
         "`python -m evaluation.split --data-root data/evimo --split eval --window-ms 25`",
         "procedural rooms of boxes, tables and posters, box-shaped objects, a fixed light, a "
         "DAVIS346-like ESIM-style sensor. It is the EV-IMO variant (homography ego-motion, 25 ms "
         "windows), not a substitute for training on the EV-IMO release (`configs/train/evimo/`)",
     ),
+}
+
+_STAGES = "then the stages motion_compensation, optical_flow and segmentation"
+# The make target that wrote a training folder: (data configs, target, what it runs)
+_COMMANDS = {
+    "out/train/lite/segmentation": (
+        ["configs/sim/dataset.yaml"],
+        "train-lite",
+        f"data generation, {_STAGES} from `configs/train/lite/`",
+    ),
+    "out/train/evimo_lite/segmentation": (
+        ["configs/sim/evimo.yaml"],
+        "train-evimo-lite",
+        f"data generation, {_STAGES} from `configs/train/evimo_lite/`",
+    ),
+    "out/train/lite/segmentation_varied": (
+        ["configs/sim/dataset.yaml", "configs/sim/dataset_varied.yaml"],
+        "train-varied",
+        "make train-lite first where its model is missing, data generation, then the "
+        "segmentation stage of `configs/train/lite/segmentation_varied.yaml`, which fine-tunes "
+        "that model's segmentation network on its frozen depth, pose and flow networks",
+    ),
+}
+# The training folder of each variant's make target, for checkpoints trained elsewhere
+_DEFAULT_OUT = {
+    "depth_pose": "out/train/lite/segmentation",
+    "homography": "out/train/evimo_lite/segmentation",
 }
 
 
@@ -60,7 +81,12 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
     data = cfg.get("data", {})
     n_params = count_parameters(build_networks(model))
     res = ckpt.get("resolution")
-    data_config, target, recipe, world, split_command, limits = _RECIPES[model.ego_motion]
+    world, split_command, limits = _VARIANTS[model.ego_motion]
+    out_dir = cfg.get("out_dir")
+    if out_dir not in _COMMANDS:
+        out_dir = _DEFAULT_OUT[model.ego_motion]
+    data_configs, target, runs = _COMMANDS[out_dir]
+    data_text = " and ".join(f"`{c}`" for c in data_configs)
     nets = "depth, pose" if model.ego_motion == "depth_pose" else "homography"
     rows = [
         ("moving-object IoU (summed over all test windows)", _f(summary["iou"])),
@@ -118,13 +144,12 @@ event windows of any sensor resolution to that input and the masks back.{counts}
 moving where its probability reaches {threshold:.2f}: {calibration}; `--set mask_threshold=...`
 changes it.
 
-**Data.** `{data_config}` (generated with `python -m evmoseg.sim.dataset`): train
+**Data.** {data_text} (generated with `python -m evmoseg.sim.dataset`): train
 {data.get("train")}, validation {data.get("val")}; the test split
 ({", ".join(summary["sequences"])}) uses seeds never seen in training.
 
-**Command.** `make {target}` (data generation, then the stages motion_compensation,
-optical_flow and segmentation from `configs/train/{recipe}/`), then
-`python -m evmoseg.export --checkpoint out/train/{recipe}/segmentation/best.pt --out {checkpoint}`.
+**Command.** `make {target}` ({runs}), then
+`python -m evmoseg.export --checkpoint {out_dir}/best.pt --out {checkpoint}`.
 Training: {training_notes or "see the training logs"}.
 
 **Test split** ({split_command}, {len(summary["sequences"])} sequences):

@@ -62,8 +62,9 @@ def evimo_background(name: str) -> str | None:
 
 
 def dataset_of_sequence(name: str) -> str:
-    """synthetic (synth_*), dsec (zurich_city_05_a, ...), evimo (a background word) or unknown."""
-    if name.startswith("synth_"):
+    """synthetic (synth_*, also below a split folder: train/synth_*_v*), dsec (zurich_city_05_a,
+    ...), evimo (a background word) or unknown."""
+    if name.rsplit("/", 1)[-1].startswith("synth_"):
         return SYNTHETIC
     if _DSEC_NAME.match(name):
         return DSEC

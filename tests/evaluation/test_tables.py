@@ -184,6 +184,7 @@ def full_results(tmp_path: Path) -> Path:
 # --- known answers --------------------------------------------------------------------------------
 def test_dataset_of_sequence_names():
     assert dataset_of_sequence("synth_city_test_00") == "synthetic"
+    assert dataset_of_sequence("train/synth_*_v*") == "synthetic"  # a pattern below a split
     assert dataset_of_sequence("zurich_city_05_a") == "dsec"
     assert dataset_of_sequence("interlaken_00_b") == "dsec"
     assert dataset_of_sequence("box_seq_00") == "evimo"

@@ -78,11 +78,12 @@ train-evimo-lite: setup
 	$(PY) -m evmoseg.train --config $(EVIMO_LITE)/segmentation.yaml
 	$(PY) -m evmoseg.export --checkpoint out/train/evimo_lite/segmentation/best.pt --out out/evmoseg-lite-evimo.pt
 
-# The shipped lite model's segmentation network fine-tuned for other sensors: generate the lite
-# training and validation drives and the sensor-varied ones of configs/sim/dataset_varied.yaml
+# The lite model's segmentation network fine-tuned for other sensors: train-lite first unless its
+# model is there, generate the sensor-varied drives of configs/sim/dataset_varied.yaml
 # (resumable), train ($(VARIED)), then export out/evmoseg-lite-varied.pt.
 VARIED := configs/train/lite/segmentation_varied.yaml
 train-varied: setup
+	test -f out/train/lite/segmentation/best.pt || $(MAKE) train-lite
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset.yaml --jobs 2 --splits train,val
 	$(PY) -m evmoseg.sim.dataset --out data --config configs/sim/dataset_varied.yaml --jobs 2
 	$(PY) -m evmoseg.train --config $(VARIED)

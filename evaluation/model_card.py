@@ -20,7 +20,8 @@ def _f(v: float, digits: int = 3) -> str:
     return "n/a" if v is None or v != v else f"{v:.{digits}f}"
 
 
-# What differs between the ego-motion variants: (world, split command, limits)
+# What differs between the ego-motion variants: (world, split command, limits, the training
+# folder of its make target, taken for checkpoints trained elsewhere)
 _VARIANTS = {
     "depth_pose": (
         "the synthetic streets",
@@ -28,6 +29,7 @@ _VARIANTS = {
         "box-shaped procedural streets, a fixed sun, ESIM-style sensors. It is a working "
         "default for the demo and the applications, not a substitute for training on DSEC / "
         "DSEC-MOTS (`configs/train/paper/`)",
+        "out/train/lite/segmentation",
     ),
     "homography": (
         "the indoor synthetic world (EV-IMO npz layout)",
@@ -35,6 +37,7 @@ _VARIANTS = {
         "procedural rooms of boxes, tables and posters, box-shaped objects, a fixed light, a "
         "DAVIS346-like ESIM-style sensor. It is the EV-IMO variant (homography ego-motion, 25 ms "
         "windows), not a substitute for training on the EV-IMO release (`configs/train/evimo/`)",
+        "out/train/evimo_lite/segmentation",
     ),
 }
 
@@ -59,11 +62,6 @@ _COMMANDS = {
         "that model's segmentation network on its frozen depth, pose and flow networks",
     ),
 }
-# The training folder of each variant's make target, for checkpoints trained elsewhere
-_DEFAULT_OUT = {
-    "depth_pose": "out/train/lite/segmentation",
-    "homography": "out/train/evimo_lite/segmentation",
-}
 
 
 def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str:
@@ -81,10 +79,10 @@ def model_card(checkpoint: Path, summary: dict, training_notes: str = "") -> str
     data = cfg.get("data", {})
     n_params = count_parameters(build_networks(model))
     res = ckpt.get("resolution")
-    world, split_command, limits = _VARIANTS[model.ego_motion]
+    world, split_command, limits, default_out = _VARIANTS[model.ego_motion]
     out_dir = cfg.get("out_dir")
     if out_dir not in _COMMANDS:
-        out_dir = _DEFAULT_OUT[model.ego_motion]
+        out_dir = default_out
     data_configs, target, runs = _COMMANDS[out_dir]
     data_text = " and ".join(f"`{c}`" for c in data_configs)
     nets = "depth, pose" if model.ego_motion == "depth_pose" else "homography"

@@ -276,16 +276,8 @@ def test_model_card_from_scores(tiny_data, tiny_checkpoint, tmp_path):
     assert f"temporal attention on (memory: {memory} previous window" in card
     assert "`make train-lite`" in card  # a tmp training folder: the variant's own recipe
     assert "--checkpoint out/train/lite/segmentation/best.pt" in card
-
-
-def test_model_card_names_the_fine_tune_recipe(tiny_data, tiny_checkpoint, tmp_path):
-    from evaluation.model_card import model_card
-    from evaluation.split import score_split
-
-    ckpt = load_checkpoint(tiny_checkpoint)
-    ckpt["config"]["out_dir"] = "out/train/lite/segmentation_varied"
+    ckpt["config"]["out_dir"] = "out/train/lite/segmentation_varied"  # the fine-tune's folder
     torch.save(ckpt, tmp_path / "varied.pt")
-    summary = score_split(tiny_data, "val", tiny_checkpoint, tmp_path / "scores", progress=False)
     card = model_card(tmp_path / "varied.pt", summary)
     assert "`make train-varied`" in card and "`configs/sim/dataset_varied.yaml`" in card
     assert "--checkpoint out/train/lite/segmentation_varied/best.pt" in card
